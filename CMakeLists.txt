@@ -1,0 +1,66 @@
+cmake_minimum_required(VERSION 3.16)
+project(citymatch VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+option(CITYMATCH_BUILD_TESTS "Build the unit tests" ON)
+
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs features2d flann calib3d)
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(CLI11 QUIET)
+find_package(Threads REQUIRED)
+
+# Layers are globbed so a new source file needs no CMake edit; tests are the
+# *_test.cc files beside the code.
+set(CITYMATCH_LAYERS core geometry image citygml features matching estimation datasets eval viz)
+set(CITYMATCH_SOURCES)
+set(CITYMATCH_TEST_SOURCES)
+foreach(layer ${CITYMATCH_LAYERS})
+  file(GLOB layer_sources CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/citymatch/${layer}/*.cc)
+  foreach(f ${layer_sources})
+    if(f MATCHES "_test\\.cc$")
+      list(APPEND CITYMATCH_TEST_SOURCES ${f})
+    else()
+      list(APPEND CITYMATCH_SOURCES ${f})
+    endif()
+  endforeach()
+endforeach()
+
+configure_file(${CMAKE_SOURCE_DIR}/src/citymatch/core/version.h.in
+               ${CMAKE_BINARY_DIR}/generated/citymatch/core/version.h)
+
+add_library(citymatch_lib STATIC ${CITYMATCH_SOURCES})
+set_target_properties(citymatch_lib PROPERTIES OUTPUT_NAME citymatch)
+target_include_directories(citymatch_lib PUBLIC ${CMAKE_SOURCE_DIR}/src ${CMAKE_BINARY_DIR}/generated)
+target_link_libraries(citymatch_lib PUBLIC ${OpenCV_LIBS} Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads)
+target_compile_options(citymatch_lib PRIVATE -Wall -Wextra)
+target_compile_definitions(citymatch_lib PUBLIC CITYMATCH_SHARED_DIR="${CMAKE_SOURCE_DIR}/../shared")
+
+file(GLOB APP_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/citymatch/apps/*.cc)
+list(FILTER APP_SOURCES EXCLUDE REGEX "_test\\.cc$")
+add_executable(citymatch ${APP_SOURCES})
+target_link_libraries(citymatch PRIVATE citymatch_lib)
+if(TARGET CLI11::CLI11)
+  target_link_libraries(citymatch PRIVATE CLI11::CLI11)
+endif()
+target_compile_options(citymatch PRIVATE -Wall -Wextra)
+
+if(CITYMATCH_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  file(GLOB APP_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/citymatch/apps/*_test.cc)
+  add_executable(citymatch_tests ${CITYMATCH_TEST_SOURCES} ${APP_TEST_SOURCES})
+  target_link_libraries(citymatch_tests PRIVATE citymatch_lib GTest::gtest GTest::gtest_main)
+  target_compile_definitions(citymatch_tests PRIVATE
+    CITYMATCH_BINARY="$<TARGET_FILE:citymatch>")
+  add_dependencies(citymatch_tests citymatch)
+  include(GoogleTest)
+  gtest_discover_tests(citymatch_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+endif()

@@ -1,0 +1,5 @@
+#pragma once
+
+namespace citymatch {
+int RunCli(int argc, char** argv);
+}

@@ -1,0 +1,52 @@
+#include "citymatch/matching/method.h"
+
+#include "citymatch/core/error.h"
+#include "citymatch/core/timer.h"
+#include "citymatch/matching/registry_internal.h"
+
+namespace citymatch {
+
+Features Method::Extract(const cv::Mat& /*rgb_u8*/) const {
+  ThrowError("method " + name() + " does not extract per image");
+}
+
+Matches Method::MatchFeatures(const Features& /*f0*/, const Features& /*f1*/) const {
+  ThrowError("method " + name() + " does not match features");
+}
+
+PairMatches Method::MatchPair(const cv::Mat& rgb0, const cv::Mat& rgb1,
+                              const PairGroundTruth* /*gt*/) const {
+  PairMatches out;
+  Timer timer;
+  const Features f0 = Extract(rgb0);
+  const Features f1 = Extract(rgb1);
+  out.extract_seconds = timer.ElapsedSeconds();
+  timer.Restart();
+  out.matches = MatchFeatures(f0, f1);
+  out.match_seconds = timer.ElapsedSeconds();
+  out.keypoints0 = f0.keypoints;
+  out.keypoints1 = f1.keypoints;
+  return out;
+}
+
+std::vector<MethodInfo> ListMethods() {
+  return {
+      {"sift+flann", "OpenCV SIFT (RootSIFT, 2048 kp) + FLANN kd-tree, ratio 0.7", true, ""},
+      {"orb+nn", "OpenCV ORB (2048 kp) + brute-force Hamming, cross-check", true, ""},
+      {"akaze+nn", "OpenCV AKAZE (2048 strongest) + brute-force Hamming, cross-check", true, ""},
+      {"oracle", "matches generated from the ground-truth geometry (validates the evaluation)",
+       true, ""},
+  };
+}
+
+std::unique_ptr<Method> CreateMethod(const std::string& name, const MethodOptions& options) {
+  if (name == "sift+flann" || name == "orb+nn" || name == "akaze+nn") {
+    return internal::CreateClassicalMethod(name, options);
+  }
+  if (name == "oracle") return internal::CreateOracleMethod(options);
+  std::string known;
+  for (const MethodInfo& m : ListMethods()) known += (known.empty() ? "" : ", ") + m.name;
+  ThrowError("unknown method '" + name + "' (known: " + known + ")");
+}
+
+}  // namespace citymatch

@@ -1,0 +1,71 @@
+#pragma once
+
+#include <memory>
+#include <opencv2/core.hpp>
+#include <string>
+#include <vector>
+
+#include "citymatch/citygml/texture_mapping.h"
+#include "citymatch/features/features.h"
+#include "citymatch/geometry/camera.h"
+#include "citymatch/geometry/rigid3d.h"
+#include "citymatch/matching/matches.h"
+
+namespace citymatch {
+
+struct MethodOptions {
+  int resize = 1600;            // long side in px for both images; <= 0 keeps the size
+  int max_keypoints = 2048;
+  bool black_white_mask = true; // classical extractors skip pure black/white areas
+  double ratio = 0.7;           // sift+flann ratio test
+};
+
+// Ground truth of a pair, for methods that are defined from it (oracle).
+struct PairGroundTruth {
+  const TexturedFace* face = nullptr;
+  int texture_width = 0;
+  int texture_height = 0;
+  Camera camera;  // intrinsics, distortion and size of image 1
+  Rigid3d cam_from_world;
+};
+
+// The correspondences of one pair, in the ORIGINAL resolution of each image.
+struct PairMatches {
+  std::vector<Eigen::Vector2d> keypoints0;
+  std::vector<Eigen::Vector2d> keypoints1;
+  Matches matches;
+  double extract_seconds = 0.0;
+  double match_seconds = 0.0;
+};
+
+// A named matching method (`sift+flann`, `orb+nn`, ...). Sparse methods
+// extract per image (so a texture paired with many images is extracted once)
+// and match per pair; other methods only implement MatchPair.
+class Method {
+ public:
+  virtual ~Method() = default;
+  virtual std::string name() const = 0;
+  virtual bool sparse() const { return true; }
+  virtual bool needs_ground_truth() const { return false; }
+
+  // Features of an 8-bit RGB image, keypoints in its original resolution.
+  virtual Features Extract(const cv::Mat& rgb_u8) const;
+  virtual Matches MatchFeatures(const Features& f0, const Features& f1) const;
+
+  // Whole pair. The default extracts both images and matches them.
+  virtual PairMatches MatchPair(const cv::Mat& rgb0, const cv::Mat& rgb1,
+                                const PairGroundTruth* gt) const;
+};
+
+struct MethodInfo {
+  std::string name;
+  std::string description;
+  bool available = true;
+  std::string missing_reason;
+};
+
+std::vector<MethodInfo> ListMethods();
+// Throws Error for an unknown method (listing the known ones).
+std::unique_ptr<Method> CreateMethod(const std::string& name, const MethodOptions& options = {});
+
+}  // namespace citymatch

@@ -1,0 +1,18 @@
+#pragma once
+
+#include <memory>
+#include <string>
+
+#include "citymatch/matching/method.h"
+
+namespace citymatch {
+namespace internal {
+
+// classical_method.cc: "sift+flann", "orb+nn", "akaze+nn".
+std::unique_ptr<Method> CreateClassicalMethod(const std::string& name,
+                                              const MethodOptions& options);
+// oracle_method.cc
+std::unique_ptr<Method> CreateOracleMethod(const MethodOptions& options);
+
+}  // namespace internal
+}  // namespace citymatch
