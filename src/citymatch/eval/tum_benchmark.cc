@@ -1,0 +1,392 @@
+#include "citymatch/eval/tum_benchmark.h"
+
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <map>
+#include <sstream>
+
+#include "citymatch/core/error.h"
+#include "citymatch/core/file_util.h"
+#include "citymatch/core/log.h"
+#include "citymatch/core/progress.h"
+#include "citymatch/core/timer.h"
+#include "citymatch/datasets/tum_facade.h"
+#include "citymatch/estimation/absolute_pose.h"
+#include "citymatch/eval/metrics.h"
+#include "citymatch/image/image.h"
+
+namespace citymatch {
+namespace {
+
+using nlohmann::json;
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+const std::vector<double> kPrecisionThresholds = {5, 10, 30};
+const std::vector<double> kRotationThresholds = {1, 3, 10};
+const std::vector<double> kTranslationThresholds = {0.5, 1, 5};
+
+// JSON has no infinity: failed pairs store null, read back as +inf.
+json Finite(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
+double ValueOr(const json& j, const char* key, double fallback) {
+  return j.contains(key) && j[key].is_number() ? j[key].get<double>() : fallback;
+}
+
+std::string FormatThreshold(double t) {
+  std::ostringstream ss;
+  ss << t;
+  return ss.str();
+}
+
+struct ImageFeatures {
+  Features features;
+  double seconds = 0.0;
+};
+
+}  // namespace
+
+const std::vector<std::string>& TumSummaryKeys() {
+  static const std::vector<std::string> kKeys = {
+      "method",          "num_pairs",      "ransac_th",       "mprec@5px",
+      "mprec@10px",      "mprec@30px",     "auc_R@1deg",      "auc_R@3deg",
+      "auc_R@10deg",     "auc_t@0.5m",     "auc_t@1m",        "auc_t@5m",
+      "auc_center@0.5m", "auc_center@1m",  "auc_center@5m",   "ransac_success",
+      "mransac_inl",     "mransac_inl%",   "mnum_keypoints",  "mnum_matches",
+      "time_per_pair_s"};
+  return kKeys;
+}
+
+json SummarizeTum(const std::vector<std::vector<json>>& per_threshold,
+                  const std::vector<double>& thresholds, size_t* best_index) {
+  std::vector<json> summaries;
+  double best_maa = -1.0;
+  size_t best = 0;
+  for (size_t ti = 0; ti < per_threshold.size(); ++ti) {
+    const std::vector<json>& pairs = per_threshold[ti];
+    std::vector<double> rot, trans, center, success, inl, inl_ratio, kps, matches, time;
+    std::map<double, std::vector<double>> prec;
+    for (const json& p : pairs) {
+      rot.push_back(ValueOr(p, "abs_pose_error_R", kInf));
+      trans.push_back(ValueOr(p, "abs_pose_error_t", kInf));
+      center.push_back(ValueOr(p, "center_error", kInf));
+      success.push_back(p.value("ransac_success", false) ? 1.0 : 0.0);
+      inl.push_back(ValueOr(p, "ransac_inl", 0));
+      inl_ratio.push_back(ValueOr(p, "ransac_inl%", 0));
+      kps.push_back(ValueOr(p, "num_keypoints", 0));
+      matches.push_back(ValueOr(p, "num_matches", 0));
+      time.push_back(ValueOr(p, "time_s", 0));
+      for (double t : kPrecisionThresholds) {
+        prec[t].push_back(ValueOr(p, ("prec@" + FormatThreshold(t) + "px").c_str(), 0));
+      }
+    }
+    json s;
+    s["num_pairs"] = pairs.size();
+    s["ransac_th"] = thresholds[ti];
+    for (double t : kPrecisionThresholds) s["mprec@" + FormatThreshold(t) + "px"] = Mean(prec[t]);
+    const std::vector<double> auc_r = ErrorAuc(rot, kRotationThresholds);
+    const std::vector<double> auc_t = ErrorAuc(trans, kTranslationThresholds);
+    const std::vector<double> auc_c = ErrorAuc(center, kTranslationThresholds);
+    double maa = 0.0;
+    for (size_t i = 0; i < 3; ++i) {
+      s["auc_R@" + FormatThreshold(kRotationThresholds[i]) + "deg"] = auc_r[i];
+      s["auc_t@" + FormatThreshold(kTranslationThresholds[i]) + "m"] = auc_t[i];
+      s["auc_center@" + FormatThreshold(kTranslationThresholds[i]) + "m"] = auc_c[i];
+      maa += auc_r[i] + auc_t[i];
+    }
+    // The sweep criterion: the mean of the rotation and (reference)
+    // translation AUCs.
+    s["abs_pose_mAA"] = maa / 6.0;
+    s["ransac_success"] = Mean(success);
+    s["mransac_inl"] = Mean(inl);
+    s["mransac_inl%"] = Mean(inl_ratio);
+    s["mnum_keypoints"] = Mean(kps);
+    s["mnum_matches"] = Mean(matches);
+    s["time_per_pair_s"] = Mean(time);
+    if (s["abs_pose_mAA"].get<double>() > best_maa) {
+      best_maa = s["abs_pose_mAA"].get<double>();
+      best = ti;
+    }
+    summaries.push_back(s);
+  }
+  if (best_index) *best_index = best;
+  json out = summaries.empty() ? json::object() : summaries[best];
+  if (thresholds.size() > 1) {
+    out["best_ransac_th"] = thresholds[best];
+    json sweep = json::object();
+    for (size_t ti = 0; ti < summaries.size(); ++ti) {
+      sweep[FormatThreshold(thresholds[ti])] = summaries[ti]["abs_pose_mAA"];
+    }
+    out["sweep_abs_pose_mAA"] = sweep;
+  }
+  return out;
+}
+
+TumEvalResult RunTumEval(const TumEvalOptions& options) {
+  if (options.mapping != "seed" && options.mapping != "affine") {
+    ThrowError("--mapping must be 'seed' or 'affine', got '" + options.mapping + "'");
+  }
+  if (!(options.ransac_th > 0) && options.ransac_th != -1) {
+    ThrowError("--ransac-th must be > 0, or -1 for the sweep; got " +
+               FormatThreshold(options.ransac_th));
+  }
+  const TumDataset dataset = LoadTumDataset(options.data_dir, options.pairs, options.max_pairs);
+  if (dataset.pairs.empty()) ThrowError(dataset.pairs_file + ": no pairs");
+
+  MethodOptions method_options;
+  method_options.resize = options.resize;
+  const std::unique_ptr<Method> method = CreateMethod(options.method, method_options);
+
+  std::vector<double> thresholds;
+  if (options.ransac_th == -1) {
+    thresholds = AbsolutePoseSweepThresholds();
+  } else {
+    thresholds = {options.ransac_th};
+  }
+
+  // Textures and their features are shared by many pairs: decode and
+  // extract each image once.
+  std::map<std::string, cv::Mat> image_cache;
+  std::map<std::string, ImageFeatures> feature_cache;
+  std::map<std::string, TextureMapping> mapping_cache;
+  auto image_of = [&](const std::string& path, bool keep) -> cv::Mat {
+    auto it = image_cache.find(path);
+    if (it != image_cache.end()) return it->second;
+    cv::Mat img = LoadImageRGB(path);
+    if (keep) image_cache[path] = img;
+    return img;
+  };
+  auto features_of = [&](const std::string& path, const cv::Mat& rgb) -> const ImageFeatures& {
+    auto it = feature_cache.find(path);
+    if (it != feature_cache.end()) return it->second;
+    Timer t;
+    ImageFeatures f;
+    f.features = method->Extract(rgb);
+    f.seconds = t.ElapsedSeconds();
+    return feature_cache.emplace(path, std::move(f)).first->second;
+  };
+
+  std::vector<std::vector<json>> per_threshold(thresholds.size());
+  Progress progress("eval tum " + options.method, static_cast<int>(dataset.pairs.size()));
+  for (size_t pi = 0; pi < dataset.pairs.size(); ++pi) {
+    const TumPair& pair = dataset.pairs[pi];
+    const std::string facade_path = dataset.FacadeImagePath(pair);
+    const std::string camera_path = dataset.CameraImagePath(pair);
+    const TexturedFace& face = dataset.FaceFor(pair);
+    const cv::Mat texture = image_of(facade_path, true);
+    const cv::Mat camera_image = image_of(camera_path, false);
+
+    auto mit = mapping_cache.find(face.name);
+    if (mit == mapping_cache.end()) {
+      TextureMapping m;
+      try {
+        m = options.mapping == "seed" ? TextureMapping::Seed(face)
+                                      : TextureMapping::AffineFit(face);
+      } catch (const Error& e) {
+        ThrowInputError(dataset.pairs_file, pair.line, e.what());
+      }
+      mit = mapping_cache.emplace(face.name, m).first;
+    }
+    const TextureMapping& mapping = mit->second;
+
+    Camera camera;
+    camera.K = pair.K;
+    camera.width = camera_image.cols;
+    camera.height = camera_image.rows;
+
+    PairMatches pm;
+    if (method->sparse()) {
+      const ImageFeatures& f0 = features_of(facade_path, texture);
+      const ImageFeatures& f1 = features_of(camera_path, camera_image);
+      Timer t;
+      pm.matches = method->MatchFeatures(f0.features, f1.features);
+      pm.match_seconds = t.ElapsedSeconds();
+      pm.extract_seconds = f0.seconds + f1.seconds;
+      pm.keypoints0 = f0.features.keypoints;
+      pm.keypoints1 = f1.features.keypoints;
+    } else {
+      PairGroundTruth gt;
+      gt.face = &face;
+      gt.texture_width = texture.cols;
+      gt.texture_height = texture.rows;
+      gt.camera = camera;
+      gt.cam_from_world = pair.cam_from_world;
+      Timer t;
+      pm = method->MatchPair(texture, camera_image, &gt);
+      if (pm.match_seconds == 0.0 && pm.extract_seconds == 0.0) pm.match_seconds = t.ElapsedSeconds();
+    }
+
+    // Matched texture pixels -> world through the texture coordinates.
+    std::vector<Eigen::Vector2d> points2d;
+    std::vector<Eigen::Vector3d> points3d;
+    std::vector<double> reproj;
+    for (const Match& m : pm.matches) {
+      if (m.i0 < 0 || m.i1 < 0 || m.i0 >= static_cast<int>(pm.keypoints0.size()) ||
+          m.i1 >= static_cast<int>(pm.keypoints1.size())) {
+        ThrowError("method " + options.method + " returned a match index out of range");
+      }
+      const Eigen::Vector3d world =
+          mapping.WorldFromPixel(pm.keypoints0[m.i0], texture.cols, texture.rows);
+      points3d.push_back(world);
+      points2d.push_back(pm.keypoints1[m.i1]);
+      reproj.push_back(ReprojectionError(camera, pair.cam_from_world, world, points2d.back()));
+    }
+
+    json base;
+    base["index"] = pi;
+    base["line"] = pair.line;
+    base["facade"] = pair.facade_path;
+    base["image"] = pair.image_path;
+    base["num_keypoints0"] = pm.keypoints0.size();
+    base["num_keypoints1"] = pm.keypoints1.size();
+    base["num_keypoints"] = (pm.keypoints0.size() + pm.keypoints1.size()) / 2.0;
+    base["num_matches"] = pm.matches.size();
+    for (double t : kPrecisionThresholds) {
+      base["prec@" + FormatThreshold(t) + "px"] = FractionBelow(reproj, t);
+    }
+    base["time_extract_s"] = pm.extract_seconds;
+    base["time_match_s"] = pm.match_seconds;
+
+    for (size_t ti = 0; ti < thresholds.size(); ++ti) {
+      AbsolutePoseOptions pose_options;
+      pose_options.ransac_threshold_px = thresholds[ti];
+      pose_options.refine = options.refine;
+      pose_options.max_iterations = options.pnp_iterations;
+      Timer t;
+      const AbsolutePoseReport report =
+          EstimateAbsolutePose(points2d, points3d, camera, pose_options);
+      const double pose_seconds = t.ElapsedSeconds();
+      json rec = base;
+      rec["ransac_th"] = thresholds[ti];
+      rec["ransac_success"] = report.success;
+      rec["ransac_inl"] = report.num_inliers;
+      rec["ransac_inl%"] =
+          pm.matches.empty() ? 0.0 : static_cast<double>(report.num_inliers) / pm.matches.size();
+      rec["time_pose_s"] = pose_seconds;
+      rec["time_s"] = pm.extract_seconds + pm.match_seconds;
+      if (report.success) {
+        const AbsolutePoseErrors e = ComputeAbsolutePoseErrors(
+            report.cam_from_world, report.translation_centered, report.origin,
+            pair.cam_from_world);
+        rec["abs_pose_error_R"] = Finite(e.rotation_deg);
+        rec["abs_pose_error_t"] = Finite(e.translation);
+        rec["center_error"] = Finite(e.center);
+        const Eigen::Matrix3d& r = report.cam_from_world.rotation;
+        rec["R"] = {r(0, 0), r(0, 1), r(0, 2), r(1, 0), r(1, 1), r(1, 2), r(2, 0), r(2, 1), r(2, 2)};
+        const Eigen::Vector3d& tw = report.cam_from_world.translation;
+        rec["t"] = {tw.x(), tw.y(), tw.z()};
+        const Eigen::Vector3d c = report.origin - r.transpose() * report.translation_centered;
+        rec["center"] = {c.x(), c.y(), c.z()};
+      } else {
+        rec["abs_pose_error_R"] = nullptr;
+        rec["abs_pose_error_t"] = nullptr;
+        rec["center_error"] = nullptr;
+        rec["failure"] = report.failure;
+      }
+      per_threshold[ti].push_back(std::move(rec));
+    }
+    if (options.progress) progress.Update(static_cast<int>(pi + 1));
+  }
+  progress.Finish();
+
+  size_t best = 0;
+  json summary = SummarizeTum(per_threshold, thresholds, &best);
+  json ordered;
+  ordered["method"] = options.method;
+  for (const std::string& key : TumSummaryKeys()) {
+    if (key != "method" && summary.contains(key)) ordered[key] = summary[key];
+  }
+  for (auto it = summary.begin(); it != summary.end(); ++it) {
+    if (!ordered.contains(it.key())) ordered[it.key()] = it.value();
+  }
+  ordered["estimator"] = "opencv";
+  ordered["mapping"] = options.mapping;
+  ordered["resize"] = options.resize;
+  ordered["pose_refinement"] = options.refine;
+  ordered["pnp_iterations"] = options.pnp_iterations;
+  ordered["pairs_file"] = dataset.pairs_file;
+  {
+    std::vector<double> te, tm;
+    for (const json& p : per_threshold[best]) {
+      te.push_back(p["time_extract_s"].get<double>());
+      tm.push_back(p["time_match_s"].get<double>());
+    }
+    ordered["time_extract_per_pair_s"] = Mean(te);
+    ordered["time_match_per_pair_s"] = Mean(tm);
+  }
+
+  TumEvalResult result;
+  result.summary = ordered;
+  result.pairs = per_threshold[best];
+  if (!options.out_dir.empty()) {
+    CreateDirectories(options.out_dir);
+    std::string lines;
+    for (const json& p : result.pairs) lines += p.dump() + "\n";
+    WriteFileAtomic(JoinPath(options.out_dir, "pairs.jsonl"), lines);
+    WriteFileAtomic(JoinPath(options.out_dir, "summary.json"), ordered.dump(2) + "\n");
+  }
+  return result;
+}
+
+std::string FormatTumTable(const std::vector<json>& summaries) {
+  struct Column {
+    const char* key;
+    const char* header;
+  };
+  const std::vector<Column> columns = {
+      {"method", "method"},          {"num_pairs", "pairs"},
+      {"mprec@5px", "P@5px"},        {"mprec@10px", "P@10px"},
+      {"mprec@30px", "P@30px"},      {"auc_R@1deg", "R@1"},
+      {"auc_R@3deg", "R@3"},         {"auc_R@10deg", "R@10"},
+      {"auc_t@0.5m", "t@0.5m"},      {"auc_t@1m", "t@1m"},
+      {"auc_t@5m", "t@5m"},          {"auc_center@1m", "C@1m"},
+      {"ransac_success", "success"}, {"mransac_inl", "inl"},
+      {"mnum_matches", "matches"},   {"time_per_pair_s", "s/pair"}};
+  std::vector<std::vector<std::string>> rows;
+  std::vector<std::string> header;
+  for (const Column& c : columns) header.push_back(c.header);
+  rows.push_back(header);
+  for (const json& s : summaries) {
+    std::vector<std::string> row;
+    for (const Column& c : columns) {
+      if (!s.contains(c.key)) {
+        row.push_back("-");
+      } else if (s[c.key].is_string()) {
+        row.push_back(s[c.key].get<std::string>());
+      } else if (s[c.key].is_number_integer()) {
+        row.push_back(std::to_string(s[c.key].get<long long>()));
+      } else if (s[c.key].is_number()) {
+        char buf[32];
+        const double v = s[c.key].get<double>();
+        std::snprintf(buf, sizeof(buf), std::string(c.key) == "mransac_inl" ||
+                                                std::string(c.key) == "mnum_matches"
+                                            ? "%.1f"
+                                            : "%.4f",
+                      v);
+        row.push_back(buf);
+      } else {
+        row.push_back(s[c.key].dump());
+      }
+    }
+    rows.push_back(row);
+  }
+  std::vector<size_t> width(columns.size(), 0);
+  for (const auto& row : rows)
+    for (size_t i = 0; i < row.size(); ++i) width[i] = std::max(width[i], row[i].size());
+  std::string out;
+  for (size_t r = 0; r < rows.size(); ++r) {
+    for (size_t i = 0; i < rows[r].size(); ++i) {
+      const std::string& cell = rows[r][i];
+      const std::string pad(width[i] - cell.size(), ' ');
+      out += i == 0 ? cell + pad : "  " + pad + cell;
+    }
+    out += "\n";
+    if (r == 0) {
+      size_t total = 0;
+      for (size_t i = 0; i < width.size(); ++i) total += width[i] + (i ? 2 : 0);
+      out += std::string(total, '-') + "\n";
+    }
+  }
+  return out;
+}
+
+}  // namespace citymatch

@@ -1,0 +1,45 @@
+#pragma once
+
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "citymatch/matching/method.h"
+
+namespace citymatch {
+
+struct TumEvalOptions {
+  std::string data_dir;
+  std::string pairs = "pairs.txt";  // relative to data_dir unless absolute
+  std::string method;
+  std::string out_dir;              // empty: write nothing
+  double ransac_th = 10.0;          // -1: sweep AbsolutePoseSweepThresholds()
+  int resize = 1600;                // long side for both images; 0 keeps the size
+  int max_pairs = 0;                // 0: all
+  bool refine = false;              // LM refinement of the PnP inliers
+  int pnp_iterations = 100;
+  std::string mapping = "seed";     // texture pixel -> world: "seed" or "affine"
+  bool progress = true;
+};
+
+struct TumEvalResult {
+  nlohmann::json summary;             // the keys of summary.json
+  std::vector<nlohmann::json> pairs;  // one object per pair (pairs.jsonl)
+};
+
+// Evaluates a method on camera-to-texture pairs (PROTOCOLS.md). Writes
+// OUT/pairs.jsonl and OUT/summary.json atomically when out_dir is set.
+TumEvalResult RunTumEval(const TumEvalOptions& options);
+
+// Summary from per-pair metrics (exposed for tests): `per_threshold[i]` are
+// the pair records for thresholds[i].
+nlohmann::json SummarizeTum(const std::vector<std::vector<nlohmann::json>>& per_threshold,
+                            const std::vector<double>& thresholds, size_t* best_index);
+
+// The summary keys in their report order.
+const std::vector<std::string>& TumSummaryKeys();
+
+// A text table: one row per summary, the camera-to-texture columns.
+std::string FormatTumTable(const std::vector<nlohmann::json>& summaries);
+
+}  // namespace citymatch
