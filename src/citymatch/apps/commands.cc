@@ -1,17 +1,209 @@
 #include "citymatch/apps/commands.h"
 
+#include <unistd.h>
+
 #include <CLI/CLI.hpp>
 #include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <iostream>
 
+#include "citymatch/core/error.h"
+#include "citymatch/core/file_util.h"
+#include "citymatch/core/log.h"
+#include "citymatch/core/timer.h"
 #include "citymatch/core/version.h"
+#include "citymatch/datasets/synthetic.h"
+#include "citymatch/eval/tum_benchmark.h"
+#include "citymatch/matching/method.h"
 
 namespace citymatch {
+namespace {
+
+std::string SafeName(const std::string& method) {
+  std::string s = method;
+  for (char& c : s) {
+    if (c == '+' || c == '/' || c == ' ') c = '_';
+  }
+  return s;
+}
+
+void AddTumEvalOptions(CLI::App* cmd, TumEvalOptions* o) {
+  cmd->add_option("--data", o->data_dir, "dataset root in the seed layout (pairs.txt, texture_coords.json, images)")
+      ->required();
+  cmd->add_option("--pairs", o->pairs, "pairs file, relative to --data unless absolute")
+      ->capture_default_str();
+  cmd->add_option("--ransac-th", o->ransac_th,
+                  "PnP RANSAC threshold in px; -1 sweeps 4, 8, 12, 20, 30 and reports the best")
+      ->capture_default_str();
+  cmd->add_option("--resize", o->resize, "long side in px for both images (0: original size)")
+      ->capture_default_str();
+  cmd->add_option("--max-pairs", o->max_pairs, "evaluate only the first N pairs (0: all)")
+      ->capture_default_str();
+  cmd->add_flag("--refine", o->refine, "Levenberg-Marquardt refinement of the PnP inliers");
+  cmd->add_option("--pnp-iterations", o->pnp_iterations, "RANSAC iterations (OpenCV default 100)")
+      ->capture_default_str();
+  cmd->add_option("--mapping", o->mapping,
+                  "texture pixel -> world: 'seed' (the reference basis) or 'affine' (least squares)")
+      ->capture_default_str();
+}
+
+int RunEvalTum(TumEvalOptions o, const std::string& out) {
+  o.out_dir = out.empty() ? JoinPath("results", "tum_" + SafeName(o.method)) : out;
+  o.progress = true;
+  const TumEvalResult r = RunTumEval(o);
+  std::cout << FormatTumTable({r.summary});
+  std::cout << "wrote " << JoinPath(o.out_dir, "summary.json") << " and "
+            << JoinPath(o.out_dir, "pairs.jsonl") << "\n";
+  return 0;
+}
+
+int RunMethods() {
+  std::printf("%-14s %-10s %s\n", "method", "status", "description");
+  for (const MethodInfo& m : ListMethods()) {
+    std::printf("%-14s %-10s %s%s\n", m.name.c_str(), m.available ? "runnable" : "missing",
+                m.description.c_str(),
+                m.available ? "" : (" (" + m.missing_reason + ")").c_str());
+  }
+  return 0;
+}
+
+void PrintSynthReport(const SynthReport& r) {
+  for (const std::string& m : r.messages) std::cerr << m << "\n";
+  std::cout << "wrote " << r.written << " pairs; skipped " << r.skipped_coverage
+            << " below the coverage threshold and " << r.skipped_other << " for other reasons\n";
+}
+
+int RunDemo(const std::string& out, bool keep, int max_pairs, uint64_t seed) {
+  Timer timer;
+  std::string root;
+  bool temporary = false;
+  if (out.empty()) {
+    char tmpl[] = "/tmp/citymatch-demo-XXXXXX";
+    if (::mkdtemp(tmpl) == nullptr) ThrowError("demo: cannot create a temporary folder in /tmp");
+    root = tmpl;
+    temporary = true;
+  } else {
+    root = out;
+    CreateDirectories(root);
+  }
+  const std::string data = JoinPath(root, "data");
+  std::cout << "demo: generating the procedural street scene in " << data << "\n";
+  SynthProceduralOptions so;
+  so.out_dir = data;
+  so.seed = seed;
+  PrintSynthReport(SynthesizeProcedural(so));
+
+  std::vector<nlohmann::json> summaries;
+  std::vector<std::string> missing;
+  for (const MethodInfo& m : ListMethods()) {
+    if (!m.available) {
+      missing.push_back(m.name + ": " + m.missing_reason);
+      continue;
+    }
+    TumEvalOptions o;
+    o.data_dir = data;
+    o.method = m.name;
+    o.max_pairs = max_pairs;
+    o.out_dir = JoinPath(JoinPath(root, "results"), "tum_" + SafeName(m.name));
+    std::cout << "demo: evaluating " << m.name << "\n" << std::flush;
+    summaries.push_back(RunTumEval(o).summary);
+  }
+  std::cout << "\nCamera-to-texture pairs of the procedural scene ("
+            << (summaries.empty() ? 0 : summaries.front()["num_pairs"].get<int>())
+            << " pairs; AUC of rotation error in deg, translation and centre error in m):\n\n"
+            << FormatTumTable(summaries);
+  for (const std::string& m : missing) std::cout << "not run: " << m << "\n";
+  std::printf("demo finished in %.1f s\n", timer.ElapsedSeconds());
+  if (temporary && !keep) {
+    std::error_code ec;
+    std::filesystem::remove_all(root, ec);
+  } else {
+    std::cout << "data and results kept in " << root << "\n";
+  }
+  return 0;
+}
+
+}  // namespace
 
 int RunCli(int argc, char** argv) {
-  CLI::App app{"citymatch: match camera images to textured city models and benchmark matchers"};
+  CLI::App app{"citymatch: localize cameras against textured city models and benchmark matchers"};
   app.set_version_flag("--version", std::string("citymatch ") + CITYMATCH_VERSION);
   app.require_subcommand(1);
+  bool quiet = false;
+  app.add_flag("-q,--quiet", quiet, "only warnings and errors on stderr");
+
+  // eval
+  CLI::App* eval = app.add_subcommand("eval", "evaluate a method on a benchmark");
+  eval->require_subcommand(1);
+  TumEvalOptions tum;
+  std::string tum_out;
+  CLI::App* eval_tum = eval->add_subcommand(
+      "tum", "camera-to-texture pairs (the seed's TUM facade benchmark, PROTOCOLS.md)");
+  AddTumEvalOptions(eval_tum, &tum);
+  eval_tum->add_option("--method", tum.method, "method name (see `citymatch methods`)")->required();
+  eval_tum->add_option("--out", tum_out, "output folder (default results/tum_<method>)");
+
+  // methods
+  CLI::App* methods = app.add_subcommand("methods", "list every method and whether it can run here");
+
+  // synth
+  CLI::App* synth = app.add_subcommand(
+      "synth", "render a synthetic camera-to-texture dataset with exact ground truth");
+  std::string synth_from, synth_out;
+  int synth_max = 0;
+  uint64_t synth_seed = 0;
+  double synth_cov = 0.02;
+  bool synth_procedural = false;
+  synth->add_option("--from", synth_from, "seed-layout pairs file whose poses and textures to render");
+  synth->add_flag("--procedural", synth_procedural,
+                  "generate textures, a street scene and a trajectory (needs no input)");
+  synth->add_option("--out", synth_out, "output dataset folder")->required();
+  synth->add_option("--max-pairs", synth_max, "stop after writing N pairs (0: all)")
+      ->capture_default_str();
+  synth->add_option("--seed", synth_seed, "random seed")->capture_default_str();
+  synth->add_option("--min-coverage", synth_cov,
+                    "skip pairs whose facade covers less than this fraction of the image")
+      ->capture_default_str();
+
+  // demo
+  CLI::App* demo = app.add_subcommand(
+      "demo", "generate the built-in procedural dataset and compare every available method");
+  std::string demo_out;
+  bool demo_keep = false;
+  int demo_max = 0;
+  uint64_t demo_seed = 0;
+  demo->add_option("--out", demo_out, "keep data and results in this folder");
+  demo->add_flag("--keep", demo_keep, "keep the temporary folder");
+  demo->add_option("--max-pairs", demo_max, "evaluate only the first N pairs")->capture_default_str();
+  demo->add_option("--seed", demo_seed, "seed of the procedural scene")->capture_default_str();
+
   CLI11_PARSE(app, argc, argv);
+  if (quiet) SetLogLevel(LogLevel::kWarning);
+
+  if (eval_tum->parsed()) return RunEvalTum(tum, tum_out);
+  if (methods->parsed()) return RunMethods();
+  if (synth->parsed()) {
+    if (synth_procedural == !synth_from.empty()) {
+      ThrowError("synth: give exactly one of --from PAIRS_FILE or --procedural");
+    }
+    if (synth_procedural) {
+      SynthProceduralOptions o;
+      o.out_dir = synth_out;
+      o.seed = synth_seed;
+      PrintSynthReport(SynthesizeProcedural(o));
+    } else {
+      SynthFromPairsOptions o;
+      o.pairs_file = synth_from;
+      o.out_dir = synth_out;
+      o.max_pairs = synth_max;
+      o.seed = synth_seed;
+      o.min_coverage = synth_cov;
+      PrintSynthReport(SynthesizeFromPairs(o));
+    }
+    return 0;
+  }
+  if (demo->parsed()) return RunDemo(demo_out, demo_keep, demo_max, demo_seed);
   return 0;
 }
 
