@@ -1,0 +1,110 @@
+// End-to-end tests of the citymatch binary: exit codes and messages.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include "citymatch/core/file_util.h"
+
+namespace citymatch {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct RunResult {
+  int exit_code = -1;
+  std::string output;  // stdout and stderr together
+};
+
+RunResult Run(const std::string& args) {
+  const std::string cmd = std::string(CITYMATCH_BINARY) + " " + args + " 2>&1";
+  RunResult r;
+  FILE* pipe = ::popen(cmd.c_str(), "r");
+  if (pipe == nullptr) return r;
+  std::array<char, 4096> buf;
+  size_t n;
+  while ((n = std::fread(buf.data(), 1, buf.size(), pipe)) > 0) r.output.append(buf.data(), n);
+  const int status = ::pclose(pipe);
+  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return r;
+}
+
+std::string TempDir(const std::string& name) {
+  const fs::path p = fs::temp_directory_path() / ("citymatch_cli_test_" + name);
+  fs::remove_all(p);
+  fs::create_directories(p);
+  return p.string();
+}
+
+const std::string kShared = CITYMATCH_SHARED_DIR;
+
+TEST(Cli, VersionAndHelpOnEverySubcommand) {
+  const RunResult v = Run("--version");
+  EXPECT_EQ(v.exit_code, 0);
+  EXPECT_NE(v.output.find("citymatch 0."), std::string::npos) << v.output;
+  for (const char* sub : {"", "eval", "eval tum", "methods", "synth", "demo"}) {
+    const RunResult h = Run(std::string(sub) + " --help");
+    EXPECT_EQ(h.exit_code, 0) << sub;
+    EXPECT_NE(h.output.find("Usage"), std::string::npos) << sub << ": " << h.output;
+  }
+}
+
+TEST(Cli, MethodsListsTheClassicalMethodsAndTheOracle) {
+  const RunResult r = Run("methods");
+  EXPECT_EQ(r.exit_code, 0);
+  for (const char* m : {"sift+flann", "orb+nn", "akaze+nn", "oracle"}) {
+    EXPECT_NE(r.output.find(m), std::string::npos) << m;
+  }
+}
+
+TEST(Cli, UnknownMethodAndMissingDataFail) {
+  const std::string data = kShared + "/data/tum_facade";
+  RunResult r = Run("eval tum --data " + data + " --pairs pairs_offline.txt --method nope");
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.output.find("unknown method 'nope'"), std::string::npos) << r.output;
+  r = Run("eval tum --data /nonexistent/dir --method oracle");
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.output.find("/nonexistent/dir"), std::string::npos) << r.output;
+}
+
+TEST(Cli, MalformedPairsFileNamesFileAndLine) {
+  const std::string dir = TempDir("malformed");
+  const std::string src = kShared + "/data/tum_facade";
+  fs::copy(src + "/texture_coords.json", dir + "/texture_coords.json");
+  const std::string good = SplitLines(ReadFile(src + "/pairs_offline.txt"))[0];
+  {
+    std::ofstream out(dir + "/pairs.txt");
+    out << good << "\n" << good.substr(0, good.rfind(' ')) << "\n";  // line 2: 22 fields
+  }
+  const std::string out_dir = dir + "/out";
+  const RunResult r = Run("eval tum --data " + dir + " --method oracle --out " + out_dir);
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.output.find("pairs.txt:2:"), std::string::npos) << r.output;
+  EXPECT_FALSE(fs::exists(out_dir + "/summary.json"));
+}
+
+TEST(Cli, MalformedTextureCoordsNamesFile) {
+  const std::string dir = TempDir("badjson");
+  const std::string src = kShared + "/data/tum_facade";
+  {
+    std::ofstream out(dir + "/texture_coords.json");
+    out << "{\n  \"a.jpg\": {\"st\": \"0 0 1 0 1 1\", \"xyz\": \"0 0 0 1 0 0\"\n";  // truncated
+  }
+  fs::copy(src + "/pairs_offline.txt", dir + "/pairs.txt");
+  const RunResult r = Run("eval tum --data " + dir + " --method oracle --out " + dir + "/out");
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.output.find("texture_coords.json"), std::string::npos) << r.output;
+}
+
+TEST(Cli, SynthNeedsExactlyOneSource) {
+  const RunResult r = Run("synth --out " + TempDir("synth_args"));
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.output.find("--from"), std::string::npos) << r.output;
+}
+
+}  // namespace
+}  // namespace citymatch
