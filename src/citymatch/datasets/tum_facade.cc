@@ -287,27 +287,45 @@ const TexturedFace& TumDataset::FaceFor(const TumPair& p) const {
 }
 
 TumDataset LoadTumDataset(const std::string& root, const std::string& pairs, int max_pairs) {
+  TumLoadOptions options;
+  options.max_pairs = max_pairs;
+  return LoadTumDataset(root, pairs, options);
+}
+
+TumDataset LoadTumDataset(const std::string& root, const std::string& pairs,
+                          const TumLoadOptions& options) {
   TumDataset ds;
   ds.root = root;
   ds.pairs_file = JoinPath(root, pairs);
-  ds.pairs = ReadTumPairs(ds.pairs_file);
-  if (max_pairs > 0 && static_cast<int>(ds.pairs.size()) > max_pairs) ds.pairs.resize(max_pairs);
+  std::vector<TumPair> all = ReadTumPairs(ds.pairs_file);
+  const size_t max_pairs = options.max_pairs > 0 ? static_cast<size_t>(options.max_pairs) : 0;
+  // Without skipping, the cut comes first so the lines after it are never
+  // validated (a quick run on the head of a large file).
+  if (!options.skip_missing_camera_images && max_pairs > 0 && all.size() > max_pairs) {
+    all.resize(max_pairs);
+  }
   const std::string coords_file = JoinPath(root, "texture_coords.json");
   ds.faces = ReadTextureCoords(coords_file);
-  for (const TumPair& p : ds.pairs) {
+  for (const TumPair& p : all) {
+    if (max_pairs > 0 && ds.pairs.size() >= max_pairs) break;
     const std::string facade = ds.FacadeImagePath(p);
     if (!FileExists(facade)) {
       ThrowInputError(ds.pairs_file, p.line, "facade image not found: " + facade);
-    }
-    const std::string image = ds.CameraImagePath(p);
-    if (!FileExists(image)) {
-      ThrowInputError(ds.pairs_file, p.line, "camera image not found: " + image);
     }
     const std::string base = BaseName(p.facade_path);
     if (ds.faces.find(base) == ds.faces.end()) {
       ThrowInputError(ds.pairs_file, p.line,
                       "facade '" + base + "' has no entry in " + coords_file);
     }
+    const std::string image = ds.CameraImagePath(p);
+    if (!FileExists(image)) {
+      if (options.skip_missing_camera_images) {
+        ds.skipped_lines.push_back(p.line);
+        continue;
+      }
+      ThrowInputError(ds.pairs_file, p.line, "camera image not found: " + image);
+    }
+    ds.pairs.push_back(p);
   }
   return ds;
 }

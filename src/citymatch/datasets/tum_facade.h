@@ -43,6 +43,9 @@ struct TumDataset {
   std::string pairs_file;
   std::vector<TumPair> pairs;
   std::map<std::string, TexturedFace> faces;  // keyed by texture basename
+  // Pairs-file lines dropped because their camera image is absent (only
+  // with TumLoadOptions::skip_missing_camera_images).
+  std::vector<int> skipped_lines;
 
   std::string FacadeImagePath(const TumPair& p) const;
   std::string CameraImagePath(const TumPair& p) const;
@@ -55,5 +58,16 @@ struct TumDataset {
 // keeps only the first N pairs (checked before the rest are validated).
 TumDataset LoadTumDataset(const std::string& root, const std::string& pairs = "pairs.txt",
                           int max_pairs = 0);
+
+struct TumLoadOptions {
+  // > 0: keep at most this many pairs (with skipping: this many kept pairs).
+  int max_pairs = 0;
+  // The seed's pairs.txt names 358 car images of which a checkout usually
+  // holds a few; a benchmark may run on those that are present. Missing
+  // facade textures and texture entries stay errors either way.
+  bool skip_missing_camera_images = false;
+};
+TumDataset LoadTumDataset(const std::string& root, const std::string& pairs,
+                          const TumLoadOptions& options);
 
 }  // namespace citymatch

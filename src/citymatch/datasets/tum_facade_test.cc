@@ -214,6 +214,19 @@ TEST(TumFacadeReal, LoadOfflineSucceedsAndFullPairsNeedTheCarImages) {
                         {"pairs.txt:", "camera image not found", "car/"});
   const std::vector<TumPair> all = ReadTumPairs(TumFile("pairs.txt"));
   EXPECT_EQ(all.size(), 622u);
+  // Opt-in: run on the pairs whose car image is shipped, which are exactly
+  // the 7 lines of pairs_offline.txt.
+  TumLoadOptions options;
+  options.skip_missing_camera_images = true;
+  const TumDataset present = LoadTumDataset(kTumRoot, "pairs.txt", options);
+  ASSERT_EQ(present.pairs.size(), 7u);
+  EXPECT_EQ(present.skipped_lines.size(), 615u);
+  for (size_t i = 0; i < 7; ++i) {
+    EXPECT_EQ(present.pairs[i].image_path, ds.pairs[i].image_path);
+    EXPECT_EQ(present.pairs[i].cam_from_world.translation, ds.pairs[i].cam_from_world.translation);
+  }
+  options.max_pairs = 3;
+  EXPECT_EQ(LoadTumDataset(kTumRoot, "pairs.txt", options).pairs.size(), 3u);
 }
 
 // ------------------------------------------------------------- round trips
@@ -450,6 +463,10 @@ TEST(TumDatasetErrors, MissingImagesAndEntries) {
   const TumDataset ds = LoadTumDataset(m.dir.path(), abs);
   EXPECT_EQ(ds.pairs_file, abs);
   EXPECT_EQ(ds.CameraImagePath(ds.pairs[0]), JoinPath(m.dir.path(), "car/a.jpg"));
+  EXPECT_EQ(ds.FaceFor(ds.pairs[0]).name, "DEBY_LOD2_4906981_DSC04694.jpg");
+  TumPair stray = ds.pairs[0];
+  stray.facade_path = "facade/other.jpg";
+  ExpectErrorContaining([&] { ds.FaceFor(stray); }, {abs + ":1:", "'other.jpg'"});
 }
 
 }  // namespace
