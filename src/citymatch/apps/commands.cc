@@ -40,6 +40,8 @@ void AddTumEvalOptions(CLI::App* cmd, TumEvalOptions* o) {
       ->capture_default_str();
   cmd->add_option("--max-pairs", o->max_pairs, "evaluate only the first N pairs (0: all)")
       ->capture_default_str();
+  cmd->add_flag("--skip-missing-images", o->skip_missing_images,
+               "skip (and count) pairs whose camera image is absent instead of failing");
   cmd->add_flag("--refine", o->refine, "Levenberg-Marquardt refinement of the PnP inliers");
   cmd->add_option("--pnp-iterations", o->pnp_iterations, "RANSAC iterations (OpenCV default 100)")
       ->capture_default_str();

@@ -129,8 +129,15 @@ TumEvalResult RunTumEval(const TumEvalOptions& options) {
     ThrowError("--ransac-th must be > 0, or -1 for the sweep; got " +
                FormatThreshold(options.ransac_th));
   }
-  const TumDataset dataset = LoadTumDataset(options.data_dir, options.pairs, options.max_pairs);
-  if (dataset.pairs.empty()) ThrowError(dataset.pairs_file + ": no pairs");
+  TumLoadOptions load_options;
+  load_options.max_pairs = options.max_pairs;
+  load_options.skip_missing_camera_images = options.skip_missing_images;
+  const TumDataset dataset = LoadTumDataset(options.data_dir, options.pairs, load_options);
+  if (!dataset.skipped_lines.empty()) {
+    LogWarning(dataset.pairs_file + ": skipped " + std::to_string(dataset.skipped_lines.size()) +
+               " pairs whose camera image is missing");
+  }
+  if (dataset.pairs.empty()) ThrowError(dataset.pairs_file + ": no pairs to evaluate");
 
   MethodOptions method_options;
   method_options.resize = options.resize;
@@ -304,6 +311,7 @@ TumEvalResult RunTumEval(const TumEvalOptions& options) {
   ordered["pose_refinement"] = options.refine;
   ordered["pnp_iterations"] = options.pnp_iterations;
   ordered["pairs_file"] = dataset.pairs_file;
+  ordered["skipped_missing_images"] = dataset.skipped_lines.size();
   {
     std::vector<double> te, tm;
     for (const json& p : per_threshold[best]) {

@@ -19,6 +19,7 @@ struct TumEvalOptions {
   bool refine = false;              // LM refinement of the PnP inliers
   int pnp_iterations = 100;
   std::string mapping = "seed";     // texture pixel -> world: "seed" or "affine"
+  bool skip_missing_images = false; // skip pairs whose camera image is absent (and say so)
   bool progress = true;
 };
 
