@@ -29,6 +29,17 @@ struct ResizedImage {
 ResizedImage ResizeGlueFactory(const cv::Mat& image_float, int size, ResizeSide side,
                                bool antialias = true);
 
+// The output size (width, height) that ResizeGlueFactory produces.
+cv::Size GlueFactoryNewSize(int width, int height, int size, ResizeSide side);
+
+// kornia's antialias Gaussian for a downscale factor (input / output size)
+// along one axis.
+struct AntialiasGaussian {
+  double sigma = 0.0;
+  int kernel_size = 0;
+};
+AntialiasGaussian KorniaAntialiasGaussian(double factor);
+
 // Maps a keypoint of the resized image back to the original resolution
 // (pixel-centre convention): (x + 0.5) / scale - 0.5.
 Eigen::Vector2d ToOriginalResolution(const Eigen::Vector2d& kp, double scale_x, double scale_y);
