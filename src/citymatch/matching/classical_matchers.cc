@@ -1,0 +1,71 @@
+#include "citymatch/matching/classical_matchers.h"
+
+#include <cstdlib>
+#include <mutex>
+#include <opencv2/features2d.hpp>
+#include <opencv2/flann.hpp>
+
+#include "citymatch/core/error.h"
+
+namespace citymatch {
+namespace {
+
+void CheckDescriptors(const Features& f, const char* which) {
+  if (static_cast<size_t>(f.descriptors.rows) != f.size()) {
+    ThrowError(std::string("matcher: features of image ") + which + " have " +
+               std::to_string(f.size()) + " keypoints but " + std::to_string(f.descriptors.rows) +
+               " descriptors");
+  }
+}
+
+}  // namespace
+
+Matches MatchFlannRatio(const Features& f0, const Features& f1, double ratio) {
+  CheckDescriptors(f0, "0");
+  CheckDescriptors(f1, "1");
+  Matches out;
+  if (f0.size() == 0 || f1.size() < 2) return out;
+  if (f0.descriptors.type() != CV_32F || f1.descriptors.type() != CV_32F) {
+    ThrowError("FLANN kd-tree matching needs float descriptors");
+  }
+  cv::FlannBasedMatcher matcher(cv::makePtr<cv::flann::KDTreeIndexParams>(5),
+                                cv::makePtr<cv::flann::SearchParams>(50));
+  std::vector<std::vector<cv::DMatch>> knn;
+  {
+    // FLANN draws its kd-tree splits and point shuffle from std::rand. Seeding
+    // it under a lock makes the index, and so the matches, reproducible run
+    // to run and independent of what other threads matched before.
+    static std::mutex flann_mutex;
+    std::lock_guard<std::mutex> lock(flann_mutex);
+    std::srand(0);
+    matcher.add(std::vector<cv::Mat>{f1.descriptors});
+    matcher.train();
+  }
+  matcher.knnMatch(f0.descriptors, knn, 2);
+  for (const std::vector<cv::DMatch>& m : knn) {
+    if (m.size() < 2) continue;
+    if (m[0].distance < ratio * m[1].distance) {
+      out.push_back({m[0].queryIdx, m[0].trainIdx, 1.0f});
+    }
+  }
+  return out;
+}
+
+Matches MatchBruteForceCrossCheck(const Features& f0, const Features& f1) {
+  CheckDescriptors(f0, "0");
+  CheckDescriptors(f1, "1");
+  Matches out;
+  if (f0.size() == 0 || f1.size() == 0) return out;
+  if (f0.descriptors.type() != f1.descriptors.type()) {
+    ThrowError("brute-force matching: descriptor types of the two images differ");
+  }
+  const bool binary = f0.descriptors.depth() == CV_8U;
+  cv::BFMatcher matcher(binary ? cv::NORM_HAMMING : cv::NORM_L2, /*crossCheck=*/true);
+  std::vector<cv::DMatch> matches;
+  matcher.match(f0.descriptors, f1.descriptors, matches);
+  out.reserve(matches.size());
+  for (const cv::DMatch& m : matches) out.push_back({m.queryIdx, m.trainIdx, 1.0f});
+  return out;
+}
+
+}  // namespace citymatch
