@@ -1,7 +1,5 @@
 #include "citymatch/matching/classical_matchers.h"
 
-#include <cstdlib>
-#include <mutex>
 #include <opencv2/features2d.hpp>
 #include <opencv2/flann.hpp>
 
@@ -32,14 +30,16 @@ Matches MatchFlannRatio(const Features& f0, const Features& f1, double ratio) {
                                 cv::makePtr<cv::flann::SearchParams>(50));
   std::vector<std::vector<cv::DMatch>> knn;
   {
-    // FLANN draws its kd-tree splits and point shuffle from std::rand. Seeding
-    // it under a lock makes the index, and so the matches, reproducible run
-    // to run and independent of what other threads matched before.
-    static std::mutex flann_mutex;
-    std::lock_guard<std::mutex> lock(flann_mutex);
-    std::srand(0);
+    // FLANN shuffles the points and picks kd-tree split dimensions with
+    // cv::theRNG(), a per-thread generator. Building from a fresh default
+    // state (as in a new process) makes the index, and so the matches,
+    // reproducible whatever ran before on this thread; the caller's state is
+    // restored afterwards.
+    const cv::RNG saved = cv::theRNG();
+    cv::theRNG() = cv::RNG();
     matcher.add(std::vector<cv::Mat>{f1.descriptors});
     matcher.train();
+    cv::theRNG() = saved;
   }
   matcher.knnMatch(f0.descriptors, knn, 2);
   for (const std::vector<cv::DMatch>& m : knn) {
