@@ -145,6 +145,39 @@ TEST(ClassicalMethod, KeypointsInOriginalResolution) {
   }
 }
 
+// A facade texture whose no-data area (pure black/white, about 70% of this
+// one) must stay free of keypoints: every keypoint, mapped to the resized
+// image the detector saw, falls on a valid pixel of the mask there.
+TEST(ClassicalMethod, BlackWhiteMaskOnFacadeTexture) {
+  const cv::Mat rgb = LoadImageRGB(
+      kData +
+      "tum_facade/facade/arcisstrasse/build1/DEBY_LOD2_4959457_DSC04702_I5lTdwF0EKTZhEGgPCgo.jpg");
+  const ResizedImage r = ResizeGlueFactory(ToFloat(rgb), 1600, ResizeSide::kLong);
+  cv::Mat u8;
+  r.image.convertTo(u8, CV_8U, 255.0);
+  const cv::Mat mask = BlackWhiteMask(u8);
+  EXPECT_GT(1.0 - cv::countNonZero(mask) / static_cast<double>(mask.total()), 0.5);
+  auto masked_count = [&](const Features& f) {
+    int n = 0;
+    for (const Eigen::Vector2d& kp : f.keypoints) {
+      const int x = cvRound((kp.x() + 0.5) * r.scale_x - 0.5);
+      const int y = cvRound((kp.y() + 0.5) * r.scale_y - 0.5);
+      n += mask.at<uchar>(y, x) == 0;
+    }
+    return n;
+  };
+  for (const char* name : {"sift+flann", "orb+nn", "akaze+nn"}) {
+    SCOPED_TRACE(name);
+    MethodOptions options;
+    const Features with_mask = CreateMethod(name, options)->Extract(rgb);
+    options.black_white_mask = false;
+    const Features without = CreateMethod(name, options)->Extract(rgb);
+    EXPECT_GT(with_mask.size(), 500u);
+    EXPECT_EQ(masked_count(with_mask), 0);
+    EXPECT_GT(masked_count(without), 10);  // the no-data edge attracts detections
+  }
+}
+
 TEST(ClassicalMethod, DeterministicAndThreadSafe) {
   const cv::Mat rgb0 = LoadImageRGB(kData + "boat/boat1.png");
   const cv::Mat rgb1 = LoadImageRGB(kData + "boat/boat2.png");
