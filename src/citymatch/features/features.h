@@ -17,6 +17,10 @@ struct Features {
   bool binary = false;
   int image_width = 0;
   int image_height = 0;
+  // The resize the extractor applied before detection (new / original
+  // size); keypoints are reported in original resolution regardless.
+  double scale_x = 1.0;
+  double scale_y = 1.0;
 
   size_t size() const { return keypoints.size(); }
 };

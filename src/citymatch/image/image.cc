@@ -139,6 +139,10 @@ Eigen::Vector2d ToOriginalResolution(const Eigen::Vector2d& kp, double scale_x, 
   return Eigen::Vector2d((kp.x() + 0.5) / scale_x - 0.5, (kp.y() + 0.5) / scale_y - 0.5);
 }
 
+Eigen::Vector2d ToResizedResolution(const Eigen::Vector2d& kp, double scale_x, double scale_y) {
+  return Eigen::Vector2d((kp.x() + 0.5) * scale_x - 0.5, (kp.y() + 0.5) * scale_y - 0.5);
+}
+
 cv::Mat ToFloat(const cv::Mat& rgb_u8) {
   if (rgb_u8.depth() != CV_8U) ThrowError("ToFloat expects an 8-bit image");
   // The reference divides by 255 in double and rounds to float32 once;

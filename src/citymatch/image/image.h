@@ -43,6 +43,8 @@ AntialiasGaussian KorniaAntialiasGaussian(double factor);
 // Maps a keypoint of the resized image back to the original resolution
 // (pixel-centre convention): (x + 0.5) / scale - 0.5.
 Eigen::Vector2d ToOriginalResolution(const Eigen::Vector2d& kp, double scale_x, double scale_y);
+// The inverse: original-resolution pixel -> resized pixel, (x + 0.5) s - 0.5.
+Eigen::Vector2d ToResizedResolution(const Eigen::Vector2d& kp, double scale_x, double scale_y);
 
 // 8-bit RGB -> float RGB in [0, 1].
 cv::Mat ToFloat(const cv::Mat& rgb_u8);

@@ -38,7 +38,7 @@ class ClassicalMethod : public Method {
     cv::Mat rgb = rgb_u8;
     if (rgb.channels() == 1) cv::cvtColor(rgb_u8, rgb, cv::COLOR_GRAY2RGB);
     const ResizedImage resized =
-        ResizeGlueFactory(ToFloat(rgb), options_.resize, ResizeSide::kLong, /*antialias=*/true);
+        ResizeGlueFactory(ToFloat(rgb), options_.resize, options_.resize_side, /*antialias=*/true);
     const cv::Mat gray_u8 = GrayFloatToU8(RgbToGrayFloat(resized.image));
     cv::Mat mask;
     if (options_.black_white_mask) {
@@ -56,6 +56,8 @@ class ClassicalMethod : public Method {
     }
     f.image_width = rgb_u8.cols;
     f.image_height = rgb_u8.rows;
+    f.scale_x = resized.scale_x;
+    f.scale_y = resized.scale_y;
     return f;
   }
 

@@ -26,6 +26,10 @@ PairMatches Method::MatchPair(const cv::Mat& rgb0, const cv::Mat& rgb1,
   out.match_seconds = timer.ElapsedSeconds();
   out.keypoints0 = f0.keypoints;
   out.keypoints1 = f1.keypoints;
+  out.scale0_x = f0.scale_x;
+  out.scale0_y = f0.scale_y;
+  out.scale1_x = f1.scale_x;
+  out.scale1_y = f1.scale_y;
   return out;
 }
 

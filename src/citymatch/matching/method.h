@@ -9,12 +9,14 @@
 #include "citymatch/features/features.h"
 #include "citymatch/geometry/camera.h"
 #include "citymatch/geometry/rigid3d.h"
+#include "citymatch/image/image.h"
 #include "citymatch/matching/matches.h"
 
 namespace citymatch {
 
 struct MethodOptions {
-  int resize = 1600;            // long side in px for both images; <= 0 keeps the size
+  int resize = 1600;            // side length in px for both images; <= 0 keeps the size
+  ResizeSide resize_side = ResizeSide::kLong;  // HPatches resizes the short side
   int max_keypoints = 2048;
   bool black_white_mask = true; // classical extractors skip pure black/white areas
   double ratio = 0.7;           // sift+flann ratio test
@@ -33,6 +35,8 @@ struct PairGroundTruth {
 struct PairMatches {
   std::vector<Eigen::Vector2d> keypoints0;
   std::vector<Eigen::Vector2d> keypoints1;
+  // Resize scales (new / original) the method applied to each image.
+  double scale0_x = 1.0, scale0_y = 1.0, scale1_x = 1.0, scale1_y = 1.0;
   Matches matches;
   double extract_seconds = 0.0;
   double match_seconds = 0.0;
