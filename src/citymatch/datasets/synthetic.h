@@ -1,0 +1,70 @@
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace citymatch {
+
+// Synthetic camera-to-texture datasets in the seed layout (facade/..., car/...
+// or uav/..., pairs.txt, texture_coords.json). The camera images are rendered
+// from the facade textures with the GT pose, so the GT is exact by
+// construction: LoadTumDataset on the output gives poses that project every
+// facade ring onto the rendered facade.
+
+// Renders a new camera image for each line of an existing pairs file
+// (`citymatch synth --from PAIRS_FILE --out DIR`). Only the facade textures
+// and texture_coords.json (in the pairs file's folder) are read; the
+// camera images the pairs name need not exist.
+struct SynthFromPairsOptions {
+  std::string pairs_file;
+  std::string out_dir;
+  int max_pairs = 0;  // > 0: stop after this many WRITTEN pairs
+  uint64_t seed = 0;
+  double min_coverage = 0.02;  // fraction of camera pixels covered by the facade
+  // Images whose long side exceeds this are rendered at K and size scaled by
+  // 1/2^n (the scaled K is written to pairs.txt): the UAV camera (5280x3956)
+  // becomes 2640x1978, the car camera (2464x2056) stays native.
+  int max_long_side = 2600;
+  // Off: no gain/bias/gamma change, blur or noise (the rendered facade equals
+  // the bilinearly warped texture), for tests.
+  bool photometric = true;
+  // Extension of the written camera images (".jpg" quality 95, or ".png"
+  // for lossless output); empty keeps the extension of the input path.
+  std::string image_extension;
+};
+
+struct SynthReport {
+  int written = 0;
+  int skipped_coverage = 0;
+  int skipped_other = 0;
+  std::vector<std::string> messages;
+};
+
+// Throws Error naming the file for a missing or malformed pairs file,
+// texture_coords.json, texture entry or texture image.
+SynthReport SynthesizeFromPairs(const SynthFromPairsOptions& options);
+
+// A procedural street scene with procedurally generated facade textures
+// (`citymatch synth --procedural --out DIR`); the default demo data.
+struct SynthProceduralOptions {
+  std::string out_dir;
+  uint64_t seed = 0;
+  int num_buildings = 6;  // split over both sides of the street
+  int num_cameras = 8;
+  int image_width = 1280;
+  int image_height = 960;
+  double focal_px = 1100.0;
+  int texture_long_side = 1024;
+  double min_coverage = 0.02;  // a (wall, camera) pair needs this visible fraction
+  int max_pairs = 25;          // keeps the demo fast to evaluate
+  bool photometric = true;
+  // UTM-like world frame: large offsets so float round-off shows up.
+  double origin_easting = 691000.0;
+  double origin_northing = 5336000.0;
+  double ground_height = 515.0;
+};
+
+SynthReport SynthesizeProcedural(const SynthProceduralOptions& options);
+
+}  // namespace citymatch
