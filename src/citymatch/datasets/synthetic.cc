@@ -8,7 +8,6 @@
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <numeric>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <set>
 #include <sstream>
@@ -19,6 +18,8 @@
 #include "citymatch/core/log.h"
 #include "citymatch/core/progress.h"
 #include "citymatch/core/timer.h"
+#include "citymatch/datasets/tum_facade.h"
+#include "citymatch/image/image.h"
 #include "citymatch/geometry/rigid3d.h"
 
 namespace citymatch {
@@ -55,22 +56,7 @@ class Rand {
 };
 
 // ---------------------------------------------------------------------------
-// Seed-layout I/O. Private helpers so that this file builds before the
-// shared dataset/image code lands; they follow the same conventions.
-
-cv::Mat LoadRgb(const std::string& path) {
-  if (!FileExists(path)) ThrowError(path + ": image file not found");
-  cv::Mat bgr = cv::imread(path, cv::IMREAD_COLOR);
-  if (bgr.empty()) ThrowError(path + ": cannot decode image");
-  cv::Mat rgb;
-  cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
-  return rgb;
-}
-
-std::string Lower(std::string s) {
-  for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return s;
-}
+// Seed-layout helpers.
 
 std::string Extension(const std::string& path) {
   const size_t slash = path.find_last_of('/');
@@ -84,147 +70,19 @@ std::string ReplaceExtension(const std::string& path, const std::string& ext) {
   return path.substr(0, path.size() - old.size()) + ext;
 }
 
-// JPEG quality 95 (the seed's images are JPEG) or lossless PNG; encoded
-// in memory so the file can be written atomically.
-void WriteRgbAtomic(const std::string& path, const cv::Mat& rgb) {
-  cv::Mat bgr;
-  cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
-  const std::string ext = Lower(Extension(path));
-  std::vector<int> params;
-  if (ext == ".jpg" || ext == ".jpeg") params = {cv::IMWRITE_JPEG_QUALITY, 95};
-  std::vector<uchar> bytes;
-  if (!cv::imencode(ext.empty() ? ".png" : ext, bgr, bytes, params)) {
-    ThrowError(path + ": cannot encode image (extension '" + ext + "')");
-  }
-  CreateDirectories(DirName(path));
-  WriteFileAtomic(path, std::string(bytes.begin(), bytes.end()));
-}
-
-struct PairLine {
-  std::string facade_path;
-  std::string image_path;
-  Eigen::Matrix3d K;
-  Eigen::Matrix3d R;
-  Eigen::Vector3d t;
-  int line = 0;
-};
-
-std::vector<PairLine> ReadPairLines(const std::string& file) {
-  const std::vector<std::string> lines = SplitLines(ReadFile(file));
-  std::vector<PairLine> pairs;
-  for (size_t i = 0; i < lines.size(); ++i) {
-    const int line_no = static_cast<int>(i) + 1;
-    const std::vector<std::string> tok = SplitWhitespace(lines[i]);
-    if (tok.empty()) continue;
-    if (tok.size() != 23) {
-      ThrowInputError(file, line_no,
-                      "expected 23 fields (facade image K(9) R(9) t(3)), got " +
-                          std::to_string(tok.size()));
-    }
-    double v[21];
-    for (int k = 0; k < 21; ++k) {
-      if (!ParseFiniteDouble(tok[2 + k], &v[k])) {
-        ThrowInputError(file, line_no, "field " + std::to_string(3 + k) + " '" + tok[2 + k] +
-                                           "' is not a finite number");
-      }
-    }
-    PairLine p;
-    p.facade_path = tok[0];
-    p.image_path = tok[1];
-    for (int r = 0; r < 3; ++r) {
-      for (int c = 0; c < 3; ++c) {
-        p.K(r, c) = v[3 * r + c];
-        p.R(r, c) = v[9 + 3 * r + c];
-      }
-      p.t(r) = v[18 + r];
-    }
-    if (!(p.K(0, 0) > 0 && p.K(1, 1) > 0) || p.K(1, 0) != 0 || p.K(2, 0) != 0 || p.K(2, 1) != 0 ||
-        p.K(2, 2) != 1) {
-      ThrowInputError(file, line_no, "K is not an intrinsic matrix");
-    }
-    if (!IsRotation(p.R)) ThrowInputError(file, line_no, "R is not a rotation matrix");
-    p.line = line_no;
-    pairs.push_back(p);
-  }
-  return pairs;
-}
-
-struct CoordsEntry {
-  TexturedFace face;
-  nlohmann::json raw;  // copied verbatim into the output
-};
-
-std::vector<double> ParseNumberList(const std::string& file, const std::string& key,
-                                    const std::string& field, const std::string& text) {
-  std::vector<double> values;
-  for (const std::string& tok : SplitWhitespace(text)) {
-    double v = 0;
-    if (!ParseFiniteDouble(tok, &v)) {
-      ThrowError(file + ": entry '" + key + "': " + field + " value '" + tok +
-                 "' is not a finite number");
-    }
-    values.push_back(v);
-  }
-  return values;
-}
-
-std::map<std::string, CoordsEntry> ReadCoordsEntries(const std::string& file) {
-  const std::string text = ReadFile(file);
-  nlohmann::json root;
+// The raw texture_coords.json entries, copied verbatim into the output so
+// the output's numbers are exactly the input's strings.
+nlohmann::json ReadRawCoords(const std::string& file) {
   try {
-    root = nlohmann::json::parse(text);
+    return nlohmann::json::parse(ReadFile(file));
   } catch (const nlohmann::json::exception& e) {
     ThrowError(file + ": malformed JSON: " + e.what());
   }
-  if (!root.is_object()) ThrowError(file + ": expected a JSON object keyed by texture name");
-  std::map<std::string, CoordsEntry> entries;
-  for (auto it = root.begin(); it != root.end(); ++it) {
-    const std::string& key = it.key();
-    const nlohmann::json& v = it.value();
-    if (!v.is_object() || !v.contains("st") || !v.contains("xyz") || !v["st"].is_string() ||
-        !v["xyz"].is_string()) {
-      ThrowError(file + ": entry '" + key + "': expected {\"st\": string, \"xyz\": string}");
-    }
-    const std::vector<double> st = ParseNumberList(file, key, "st", v["st"]);
-    const std::vector<double> xyz = ParseNumberList(file, key, "xyz", v["xyz"]);
-    if (st.size() % 2 != 0 || xyz.size() % 3 != 0 || st.size() / 2 != xyz.size() / 3) {
-      ThrowError(file + ": entry '" + key + "': st and xyz vertex counts differ");
-    }
-    CoordsEntry e;
-    e.face.name = key;
-    for (size_t i = 0; i < st.size() / 2; ++i) {
-      e.face.st.emplace_back(st[2 * i], st[2 * i + 1]);
-      e.face.xyz.emplace_back(xyz[3 * i], xyz[3 * i + 1], xyz[3 * i + 2]);
-    }
-    e.raw = v;
-    entries[key] = std::move(e);
-  }
-  return entries;
 }
 
-std::string FormatDouble(double v) {
-  char buf[40];
-  std::snprintf(buf, sizeof(buf), "%.17g", v);
-  return buf;
-}
-
-std::string FormatPairLine(const PairLine& p) {
-  std::ostringstream out;
-  out << p.facade_path << ' ' << p.image_path;
-  for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) out << ' ' << FormatDouble(p.K(r, c));
-  for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) out << ' ' << FormatDouble(p.R(r, c));
-  for (int r = 0; r < 3; ++r) out << ' ' << FormatDouble(p.t(r));
-  out << '\n';
-  return out.str();
-}
-
-// ---------------------------------------------------------------------------
-// The plane of a face: X = origin + basis (st - st_origin), built with the
-// seed's basis method (PROTOCOLS.md) so the rendered GT is the GT that the
+// The plane of a face: X = origin + basis (st - st_origin), from the seed's
+// basis method (PROTOCOLS.md), so the rendered GT is the GT that the
 // evaluation uses.
-
 struct FacadePlane {
   Eigen::Vector3d origin = Eigen::Vector3d::Zero();
   Eigen::Vector2d st_origin = Eigen::Vector2d::Zero();
@@ -232,34 +90,16 @@ struct FacadePlane {
 };
 
 bool SeedPlane(const TexturedFace& face, FacadePlane* plane, std::string* why) {
-  if (face.st.size() < 3 || face.st.size() != face.xyz.size()) {
-    *why = "fewer than three ring vertices";
-    return false;
-  }
-  const Eigen::Vector2d d1 = face.st[1] - face.st[0];
-  if (d1.norm() <= 0) {
-    *why = "st of vertices 0 and 1 coincide";
-    return false;
-  }
-  for (size_t k = 2; k < face.st.size(); ++k) {
-    const Eigen::Vector2d dk = face.st[k] - face.st[0];
-    if (dk.norm() <= 0) continue;
-    if (std::abs(d1.dot(dk)) / (d1.norm() * dk.norm()) > 0.5) continue;
-    Eigen::Matrix2d a;
-    a.col(0) = d1;
-    a.col(1) = dk;
-    if (std::abs(a.determinant()) < 1e-12) continue;
-    // X = X0 + [X1 - X0, Xk - X0] A^-1 (st - st0).
-    Eigen::Matrix<double, 3, 2> e;
-    e.col(0) = face.xyz[1] - face.xyz[0];
-    e.col(1) = face.xyz[k] - face.xyz[0];
-    plane->origin = face.xyz[0];
-    plane->st_origin = face.st[0];
-    plane->basis = e * a.inverse();
+  try {
+    const TextureMapping m = TextureMapping::Seed(face);
+    plane->origin = m.origin();
+    plane->st_origin = m.st_origin();
+    plane->basis = m.basis();
     return true;
+  } catch (const Error& e) {
+    *why = e.what();
+    return false;
   }
-  *why = "no ring vertex k >= 2 with |cos| <= 0.5 to edge 0-1 in st";
-  return false;
 }
 
 // Ring without the closing vertex.
@@ -679,8 +519,9 @@ std::string ResolvePath(const std::string& root, const std::string& path) {
   return IsAbsolutePath(path) ? path : JoinPath(root, path);
 }
 
-bool SamePose(const PairLine& a, const PairLine& b) {
-  return a.K == b.K && a.R == b.R && a.t == b.t;
+bool SamePose(const TumPair& a, const TumPair& b) {
+  return a.K == b.K && a.cam_from_world.rotation == b.cam_from_world.rotation &&
+         a.cam_from_world.translation == b.cam_from_world.translation;
 }
 
 }  // namespace
@@ -692,22 +533,23 @@ SynthReport SynthesizeFromPairs(const SynthFromPairsOptions& options) {
   if (options.out_dir.empty()) ThrowError("synth: no output folder given");
   const std::string& pairs_file = options.pairs_file;
   const std::string root = DirName(pairs_file);
-  const std::vector<PairLine> pairs = ReadPairLines(pairs_file);
+  const std::vector<TumPair> pairs = ReadTumPairs(pairs_file);
   const std::string coords_file = JoinPath(root, "texture_coords.json");
   if (!FileExists(coords_file)) {
     ThrowError(coords_file + ": texture_coords.json not found (expected beside " + pairs_file +
                ")");
   }
-  const std::map<std::string, CoordsEntry> coords = ReadCoordsEntries(coords_file);
+  const std::map<std::string, TexturedFace> coords = ReadTextureCoords(coords_file);
+  const nlohmann::json raw_coords = ReadRawCoords(coords_file);
 
   std::map<std::string, cv::Mat> textures;  // by resolved path
-  auto texture_for = [&](const PairLine& p) -> const cv::Mat& {
+  auto texture_for = [&](const TumPair& p) -> const cv::Mat& {
     const std::string path = ResolvePath(root, p.facade_path);
     auto it = textures.find(path);
-    if (it == textures.end()) it = textures.emplace(path, LoadRgb(path)).first;
+    if (it == textures.end()) it = textures.emplace(path, LoadImageRGB(path)).first;
     return it->second;
   };
-  auto entry_for = [&](const PairLine& p) -> const CoordsEntry& {
+  auto entry_for = [&](const TumPair& p) -> const TexturedFace& {
     auto it = coords.find(BaseName(p.facade_path));
     if (it == coords.end()) {
       ThrowInputError(pairs_file, p.line,
@@ -735,21 +577,21 @@ SynthReport SynthesizeFromPairs(const SynthFromPairsOptions& options) {
   std::set<std::string> used_out_paths;
 
   SynthReport report;
-  std::string pairs_text;
+  std::vector<TumPair> out_pairs;
   nlohmann::json out_coords = nlohmann::json::object();
   std::set<std::string> copied_textures;
   Progress progress("synth", static_cast<int>(pairs.size()));
   for (size_t i = 0; i < pairs.size(); ++i) {
     if (options.max_pairs > 0 && report.written >= options.max_pairs) break;
     progress.Update(static_cast<int>(i));
-    const PairLine& pair = pairs[i];
+    const TumPair& pair = pairs[i];
     const std::string where = pairs_file + ":" + std::to_string(pair.line) + ": ";
-    const CoordsEntry& entry = entry_for(pair);
+    const TexturedFace& face = entry_for(pair);
     FacadePlane plane;
     std::string why;
-    if (!SeedPlane(entry.face, &plane, &why)) {
+    if (!SeedPlane(face, &plane, &why)) {
       ++report.skipped_other;
-      report.messages.push_back(where + "skipped: no texture mapping for '" + entry.face.name +
+      report.messages.push_back(where + "skipped: no texture mapping for '" + face.name +
                                 "': " + why);
       continue;
     }
@@ -758,8 +600,8 @@ SynthReport SynthesizeFromPairs(const SynthFromPairsOptions& options) {
       auto r = std::make_shared<Rendered>();
       ViewGeometry view;
       view.K = pair.K;
-      view.R = pair.R;
-      view.t = pair.t;
+      view.R = pair.cam_from_world.rotation;
+      view.t = pair.cam_from_world.translation;
       cv::Size size = InferImageSize(pair.K);
       FitImageSize(options.max_long_side, &view.K, &size);
       view.width = size.width;
@@ -769,11 +611,11 @@ SynthReport SynthesizeFromPairs(const SynthFromPairsOptions& options) {
       for (size_t j = i; j < pairs.size(); ++j) {
         if (pairs[j].image_path != pair.image_path || !SamePose(pairs[j], pair)) continue;
         if (result_for_pair.count(j)) continue;
-        const CoordsEntry& e = entry_for(pairs[j]);
+        const TexturedFace& e = entry_for(pairs[j]);
         SceneFace f;
-        if (!SeedPlane(e.face, &f.plane, &why)) continue;
+        if (!SeedPlane(e, &f.plane, &why)) continue;
         f.texture = &texture_for(pairs[j]);
-        f.ring = OpenRing(e.face.xyz);
+        f.ring = OpenRing(e.xyz);
         faces.push_back(f);
         face_pair.push_back(j);
       }
@@ -800,7 +642,7 @@ SynthReport SynthesizeFromPairs(const SynthFromPairsOptions& options) {
     const FaceResult& fr = result_for_pair.at(i);
     if (!fr.in_front) {
       ++report.skipped_other;
-      report.messages.push_back(where + "skipped: facade '" + entry.face.name +
+      report.messages.push_back(where + "skipped: facade '" + face.name +
                                 "' is entirely behind the camera");
       continue;
     }
@@ -809,14 +651,14 @@ SynthReport SynthesizeFromPairs(const SynthFromPairsOptions& options) {
       ++report.skipped_coverage;
       char buf[64];
       std::snprintf(buf, sizeof(buf), "%.4f < %.4f", coverage, options.min_coverage);
-      report.messages.push_back(where + "skipped: facade '" + entry.face.name +
+      report.messages.push_back(where + "skipped: facade '" + face.name +
                                 "' covers too little of the image (" + buf + ")");
       continue;
     }
 
     Rendered& r = *fr.render;
     if (!r.written) {
-      WriteRgbAtomic(JoinPath(options.out_dir, r.out_path), r.image);
+      WriteImageRGB(JoinPath(options.out_dir, r.out_path), r.image);
       r.written = true;
     }
     if (!copied_textures.count(pair.facade_path)) {
@@ -826,11 +668,11 @@ SynthReport SynthesizeFromPairs(const SynthFromPairsOptions& options) {
                       ReadFile(ResolvePath(root, pair.facade_path)));
       copied_textures.insert(pair.facade_path);
     }
-    out_coords[entry.face.name] = entry.raw;
-    PairLine out = pair;
+    out_coords[face.name] = raw_coords.at(face.name);
+    TumPair out = pair;
     out.image_path = r.out_path;
     out.K = r.K;
-    pairs_text += FormatPairLine(out);
+    out_pairs.push_back(out);
     ++report.written;
     // Free the image once no later line can need it.
     bool needed = false;
@@ -843,7 +685,7 @@ SynthReport SynthesizeFromPairs(const SynthFromPairsOptions& options) {
   progress.Update(static_cast<int>(pairs.size()));
   progress.Finish();
   WriteFileAtomic(JoinPath(options.out_dir, "texture_coords.json"), out_coords.dump(2) + "\n");
-  WriteFileAtomic(JoinPath(options.out_dir, "pairs.txt"), pairs_text);  // last: marks completion
+  WriteFileAtomic(JoinPath(options.out_dir, "pairs.txt"), FormatTumPairs(out_pairs));  // last: marks completion
   LogInfo("synth: wrote " + std::to_string(report.written) + " pairs to " + options.out_dir +
           " (" + std::to_string(report.skipped_coverage) + " skipped for coverage, " +
           std::to_string(report.skipped_other) + " other)");
