@@ -20,7 +20,7 @@ struct RunResult {
   std::string output;  // stdout and stderr together
 };
 
-RunResult Run(const std::string& args) {
+RunResult RunCitymatch(const std::string& args) {
   const std::string cmd = std::string(CITYMATCH_BINARY) + " " + args + " 2>&1";
   RunResult r;
   FILE* pipe = ::popen(cmd.c_str(), "r");
@@ -43,18 +43,18 @@ std::string TempDir(const std::string& name) {
 const std::string kShared = CITYMATCH_SHARED_DIR;
 
 TEST(Cli, VersionAndHelpOnEverySubcommand) {
-  const RunResult v = Run("--version");
+  const RunResult v = RunCitymatch("--version");
   EXPECT_EQ(v.exit_code, 0);
   EXPECT_NE(v.output.find("citymatch 0."), std::string::npos) << v.output;
   for (const char* sub : {"", "eval", "eval tum", "methods", "synth", "demo"}) {
-    const RunResult h = Run(std::string(sub) + " --help");
+    const RunResult h = RunCitymatch(std::string(sub) + " --help");
     EXPECT_EQ(h.exit_code, 0) << sub;
     EXPECT_NE(h.output.find("Usage"), std::string::npos) << sub << ": " << h.output;
   }
 }
 
 TEST(Cli, MethodsListsTheClassicalMethodsAndTheOracle) {
-  const RunResult r = Run("methods");
+  const RunResult r = RunCitymatch("methods");
   EXPECT_EQ(r.exit_code, 0);
   for (const char* m : {"sift+flann", "orb+nn", "akaze+nn", "oracle"}) {
     EXPECT_NE(r.output.find(m), std::string::npos) << m;
@@ -63,10 +63,10 @@ TEST(Cli, MethodsListsTheClassicalMethodsAndTheOracle) {
 
 TEST(Cli, UnknownMethodAndMissingDataFail) {
   const std::string data = kShared + "/data/tum_facade";
-  RunResult r = Run("eval tum --data " + data + " --pairs pairs_offline.txt --method nope");
+  RunResult r = RunCitymatch("eval tum --data " + data + " --pairs pairs_offline.txt --method nope");
   EXPECT_NE(r.exit_code, 0);
   EXPECT_NE(r.output.find("unknown method 'nope'"), std::string::npos) << r.output;
-  r = Run("eval tum --data /nonexistent/dir --method oracle");
+  r = RunCitymatch("eval tum --data /nonexistent/dir --method oracle");
   EXPECT_NE(r.exit_code, 0);
   EXPECT_NE(r.output.find("/nonexistent/dir"), std::string::npos) << r.output;
 }
@@ -81,7 +81,7 @@ TEST(Cli, MalformedPairsFileNamesFileAndLine) {
     out << good << "\n" << good.substr(0, good.rfind(' ')) << "\n";  // line 2: 22 fields
   }
   const std::string out_dir = dir + "/out";
-  const RunResult r = Run("eval tum --data " + dir + " --method oracle --out " + out_dir);
+  const RunResult r = RunCitymatch("eval tum --data " + dir + " --method oracle --out " + out_dir);
   EXPECT_NE(r.exit_code, 0);
   EXPECT_NE(r.output.find("pairs.txt:2:"), std::string::npos) << r.output;
   EXPECT_FALSE(fs::exists(out_dir + "/summary.json"));
@@ -95,13 +95,13 @@ TEST(Cli, MalformedTextureCoordsNamesFile) {
     out << "{\n  \"a.jpg\": {\"st\": \"0 0 1 0 1 1\", \"xyz\": \"0 0 0 1 0 0\"\n";  // truncated
   }
   fs::copy(src + "/pairs_offline.txt", dir + "/pairs.txt");
-  const RunResult r = Run("eval tum --data " + dir + " --method oracle --out " + dir + "/out");
+  const RunResult r = RunCitymatch("eval tum --data " + dir + " --method oracle --out " + dir + "/out");
   EXPECT_NE(r.exit_code, 0);
   EXPECT_NE(r.output.find("texture_coords.json"), std::string::npos) << r.output;
 }
 
 TEST(Cli, SynthNeedsExactlyOneSource) {
-  const RunResult r = Run("synth --out " + TempDir("synth_args"));
+  const RunResult r = RunCitymatch("synth --out " + TempDir("synth_args"));
   EXPECT_NE(r.exit_code, 0);
   EXPECT_NE(r.output.find("--from"), std::string::npos) << r.output;
 }
