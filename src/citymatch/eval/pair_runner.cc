@@ -1,0 +1,282 @@
+#include "citymatch/eval/pair_runner.h"
+
+#include <cstring>
+#include <exception>
+#include <thread>
+
+#include "citymatch/core/error.h"
+#include "citymatch/core/file_util.h"
+#include "citymatch/core/log.h"
+#include "citymatch/core/progress.h"
+#include "citymatch/core/timer.h"
+
+namespace citymatch {
+
+std::string HashHex(const std::string& bytes) {
+  uint64_t h = 1469598103934665603ULL;
+  for (unsigned char c : bytes) {
+    h ^= c;
+    h *= 1099511628211ULL;
+  }
+  char buf[17];
+  std::snprintf(buf, sizeof(buf), "%016llx", static_cast<unsigned long long>(h));
+  return buf;
+}
+
+std::string MethodConfigString(const std::string& method, const MethodOptions& o) {
+  return method + "|resize=" + std::to_string(o.resize) +
+         "|side=" + (o.resize_side == ResizeSide::kLong ? "long" : "short") +
+         "|kp=" + std::to_string(o.max_keypoints) + "|bwmask=" + (o.black_white_mask ? "1" : "0") +
+         "|ratio=" + std::to_string(o.ratio);
+}
+
+std::vector<nlohmann::json> RunPairs(int n, const std::function<nlohmann::json(int)>& evaluate,
+                                     const PairRunnerOptions& options) {
+  std::vector<nlohmann::json> records(std::max(n, 0));
+  std::vector<char> done(records.size(), 0);
+  std::string record_dir;
+  if (!options.out_dir.empty()) {
+    record_dir = JoinPath(JoinPath(options.out_dir, "records"), HashHex(options.config));
+    CreateDirectories(record_dir);
+    WriteFileAtomic(JoinPath(record_dir, "config.txt"), options.config + "\n");
+  }
+  auto record_path = [&](int i) { return JoinPath(record_dir, std::to_string(i) + ".json"); };
+
+  int reused = 0;
+  if (!record_dir.empty() && !options.overwrite) {
+    for (int i = 0; i < n; ++i) {
+      const std::string path = record_path(i);
+      if (!FileExists(path)) continue;
+      try {
+        nlohmann::json j = nlohmann::json::parse(ReadFile(path));
+        if (j.is_object() && j.value("_config", "") == options.config && j.contains("record")) {
+          records[i] = std::move(j["record"]);
+          done[i] = 1;
+          ++reused;
+        }
+      } catch (const std::exception&) {
+        LogWarning(path + ": unreadable stored record, recomputing it");
+      }
+    }
+  }
+  if (reused > 0) {
+    LogInfo(options.label + ": resuming, " + std::to_string(reused) + " of " + std::to_string(n) +
+            " pairs already evaluated");
+  }
+
+  int jobs = options.jobs > 0 ? options.jobs : static_cast<int>(std::thread::hardware_concurrency());
+  jobs = std::max(1, std::min(jobs, n - reused));
+
+  std::mutex mutex;
+  std::atomic<int> next{0};
+  std::atomic<bool> stop{false};
+  std::exception_ptr first_error;
+  int completed = reused;
+  Progress progress(options.label, n);
+  if (options.progress) progress.Update(completed);
+
+  auto worker = [&]() {
+    while (!stop) {
+      const int i = next++;
+      if (i >= n) return;
+      if (done[i]) continue;
+      try {
+        nlohmann::json rec = evaluate(i);
+        if (!record_dir.empty()) {
+          nlohmann::json stored;
+          stored["_config"] = options.config;
+          stored["record"] = rec;
+          WriteFileAtomic(record_path(i), stored.dump() + "\n");
+        }
+        std::lock_guard<std::mutex> lock(mutex);
+        records[i] = std::move(rec);
+        ++completed;
+        if (options.progress) progress.Update(completed);
+      } catch (...) {
+        std::lock_guard<std::mutex> lock(mutex);
+        if (!first_error) first_error = std::current_exception();
+        stop = true;
+      }
+    }
+  };
+  if (jobs <= 1) {
+    worker();
+  } else {
+    std::vector<std::thread> threads;
+    for (int t = 0; t < jobs; ++t) threads.emplace_back(worker);
+    for (std::thread& t : threads) t.join();
+  }
+  progress.Finish();
+  if (first_error) std::rethrow_exception(first_error);
+  return records;
+}
+
+namespace {
+
+constexpr char kMagic[8] = {'C', 'M', 'F', 'E', 'A', 'T', '1', '\0'};
+
+template <typename T>
+void Put(std::string* s, const T& v) {
+  s->append(reinterpret_cast<const char*>(&v), sizeof(T));
+}
+
+class Reader {
+ public:
+  explicit Reader(const std::string& s) : s_(s) {}
+  template <typename T>
+  bool Get(T* v) {
+    if (pos_ + sizeof(T) > s_.size()) return false;
+    std::memcpy(v, s_.data() + pos_, sizeof(T));
+    pos_ += sizeof(T);
+    return true;
+  }
+  bool GetBytes(void* dst, size_t n) {
+    if (pos_ + n > s_.size()) return false;
+    std::memcpy(dst, s_.data() + pos_, n);
+    pos_ += n;
+    return true;
+  }
+  size_t pos() const { return pos_; }
+
+ private:
+  const std::string& s_;
+  size_t pos_ = 0;
+};
+
+}  // namespace
+
+std::string EncodeFeatures(const Features& f, double extract_seconds) {
+  std::string payload;
+  const uint64_t n = f.keypoints.size();
+  Put(&payload, n);
+  for (const Eigen::Vector2d& k : f.keypoints) {
+    Put(&payload, k.x());
+    Put(&payload, k.y());
+  }
+  const uint64_t ns = f.scores.size();
+  Put(&payload, ns);
+  for (float s : f.scores) Put(&payload, s);
+  cv::Mat d = f.descriptors.isContinuous() ? f.descriptors : f.descriptors.clone();
+  const int32_t rows = d.rows, cols = d.cols, type = d.type();
+  Put(&payload, rows);
+  Put(&payload, cols);
+  Put(&payload, type);
+  const uint64_t nbytes = d.empty() ? 0 : d.total() * d.elemSize();
+  Put(&payload, nbytes);
+  if (nbytes) payload.append(reinterpret_cast<const char*>(d.data), nbytes);
+  const uint8_t binary = f.binary ? 1 : 0;
+  Put(&payload, binary);
+  const int32_t w = f.image_width, h = f.image_height;
+  Put(&payload, w);
+  Put(&payload, h);
+  Put(&payload, f.scale_x);
+  Put(&payload, f.scale_y);
+  Put(&payload, extract_seconds);
+  std::string out(kMagic, sizeof(kMagic));
+  out += payload;
+  out += HashHex(payload);
+  return out;
+}
+
+bool DecodeFeatures(const std::string& bytes, Features* f, double* extract_seconds) {
+  if (bytes.size() < sizeof(kMagic) + 16) return false;
+  if (std::memcmp(bytes.data(), kMagic, sizeof(kMagic)) != 0) return false;
+  const std::string payload = bytes.substr(sizeof(kMagic), bytes.size() - sizeof(kMagic) - 16);
+  if (HashHex(payload) != bytes.substr(bytes.size() - 16)) return false;
+  Reader r(payload);
+  Features out;
+  uint64_t n = 0;
+  if (!r.Get(&n) || n > payload.size() / 16) return false;
+  out.keypoints.resize(n);
+  for (auto& k : out.keypoints) {
+    if (!r.Get(&k.x()) || !r.Get(&k.y())) return false;
+  }
+  uint64_t ns = 0;
+  if (!r.Get(&ns) || ns > payload.size() / 4) return false;
+  out.scores.resize(ns);
+  for (float& s : out.scores) {
+    if (!r.Get(&s)) return false;
+  }
+  int32_t rows, cols, type;
+  uint64_t nbytes;
+  if (!r.Get(&rows) || !r.Get(&cols) || !r.Get(&type) || !r.Get(&nbytes)) return false;
+  if (rows < 0 || cols < 0 || nbytes > payload.size()) return false;
+  if (rows > 0 && cols > 0) {
+    if (type != CV_32F && type != CV_8U) return false;
+    out.descriptors.create(rows, cols, type);
+    if (nbytes != out.descriptors.total() * out.descriptors.elemSize()) return false;
+    if (!r.GetBytes(out.descriptors.data, nbytes)) return false;
+  } else if (nbytes != 0) {
+    return false;
+  }
+  uint8_t binary;
+  int32_t w, h;
+  if (!r.Get(&binary) || !r.Get(&w) || !r.Get(&h) || !r.Get(&out.scale_x) ||
+      !r.Get(&out.scale_y) || !r.Get(extract_seconds)) {
+    return false;
+  }
+  if (r.pos() != payload.size()) return false;
+  out.binary = binary != 0;
+  out.image_width = w;
+  out.image_height = h;
+  *f = std::move(out);
+  return true;
+}
+
+FeatureCache::FeatureCache(std::string dir, std::string method_config)
+    : dir_(std::move(dir)), method_config_(std::move(method_config)) {
+  if (!dir_.empty()) CreateDirectories(dir_);
+}
+
+std::shared_ptr<const FeatureCache::Entry> FeatureCache::Get(
+    const std::string& image_path, const std::function<cv::Mat()>& load, const Method& method) {
+  std::promise<std::shared_ptr<const Entry>> promise;
+  std::shared_future<std::shared_ptr<const Entry>> future;
+  bool owner = false;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    auto it = entries_.find(image_path);
+    if (it != entries_.end()) {
+      future = it->second;
+    } else {
+      future = promise.get_future().share();
+      entries_.emplace(image_path, future);
+      owner = true;
+    }
+  }
+  if (!owner) return future.get();
+  try {
+    std::string disk_path;
+    if (!dir_.empty()) {
+      const std::string key = HashHex(method_config_ + "|" + HashHex(ReadFile(image_path)));
+      disk_path = JoinPath(dir_, key + ".feat");
+      if (FileExists(disk_path)) {
+        auto entry = std::make_shared<Entry>();
+        if (DecodeFeatures(ReadFile(disk_path), &entry->features, &entry->extract_seconds)) {
+          ++disk_hits_;
+          promise.set_value(entry);
+          return future.get();
+        }
+        LogWarning(disk_path + ": corrupt feature cache entry, extracting again");
+      }
+    }
+    auto entry = std::make_shared<Entry>();
+    const cv::Mat rgb = load();
+    Timer timer;
+    entry->features = method.Extract(rgb);
+    entry->extract_seconds = timer.ElapsedSeconds();
+    ++extractions_;
+    if (!disk_path.empty()) {
+      WriteFileAtomic(disk_path, EncodeFeatures(entry->features, entry->extract_seconds));
+    }
+    promise.set_value(entry);
+  } catch (...) {
+    promise.set_exception(std::current_exception());
+    // Forget the failed entry so nobody waits on it again.
+    std::lock_guard<std::mutex> lock(mutex_);
+    entries_.erase(image_path);
+  }
+  return future.get();
+}
+
+}  // namespace citymatch

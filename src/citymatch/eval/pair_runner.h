@@ -1,0 +1,83 @@
+#pragma once
+
+#include <atomic>
+#include <functional>
+#include <future>
+#include <memory>
+#include <mutex>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "citymatch/features/features.h"
+#include "citymatch/matching/method.h"
+
+namespace citymatch {
+
+struct PairRunnerOptions {
+  std::string label;       // progress label, e.g. "eval hpatches sift+flann"
+  std::string out_dir;     // empty: nothing stored, no resume
+  // Identifies everything that determines a record (benchmark, method and
+  // its options, estimator, thresholds, dataset file list). Stored records
+  // of another configuration are never reused.
+  std::string config;
+  int jobs = 0;            // <= 0: number of cores
+  bool overwrite = false;  // recompute even when stored records exist
+  bool progress = true;
+};
+
+// Evaluates pairs 0..n-1 with `evaluate` (called concurrently from `jobs`
+// worker threads; it must be thread-safe) and returns the records in index
+// order, so results do not depend on the number of jobs. With out_dir set,
+// every record is written atomically to OUT/records/<config-hash>/<i>.json as
+// it completes, and a rerun with the same configuration reuses the stored
+// records (resume after Ctrl-C or kill -9). A stored record that fails to
+// parse is recomputed, never trusted. The first error thrown by `evaluate`
+// stops the run and is rethrown (records already written are kept).
+std::vector<nlohmann::json> RunPairs(int n, const std::function<nlohmann::json(int)>& evaluate,
+                                     const PairRunnerOptions& options);
+
+// Per-image features shared across pairs and runs: in memory for the run,
+// and on disk under `dir` (empty: memory only), keyed by the method
+// configuration (name, resize, keypoint budget, mask...) and the image file's
+// content hash. Disk entries are written atomically with a checksum; a
+// corrupt or foreign entry is recomputed, never trusted. Thread-safe; an
+// image requested by two threads at once is extracted once.
+class FeatureCache {
+ public:
+  FeatureCache(std::string dir, std::string method_config);
+
+  struct Entry {
+    Features features;
+    double extract_seconds = 0.0;  // as measured when it was extracted
+  };
+  // `load` decodes the image; it is called only when the features are not
+  // cached.
+  std::shared_ptr<const Entry> Get(const std::string& image_path,
+                                   const std::function<cv::Mat()>& load, const Method& method);
+
+  int disk_hits() const { return disk_hits_; }
+  int extractions() const { return extractions_; }
+
+ private:
+  std::string dir_;
+  std::string method_config_;
+  std::mutex mutex_;
+  std::map<std::string, std::shared_future<std::shared_ptr<const Entry>>> entries_;
+  std::atomic<int> disk_hits_{0};
+  std::atomic<int> extractions_{0};
+};
+
+// Binary (de)serialisation of features with a trailing checksum; Decode
+// returns false for anything malformed.
+std::string EncodeFeatures(const Features& f, double extract_seconds);
+bool DecodeFeatures(const std::string& bytes, Features* f, double* extract_seconds);
+
+// 64-bit FNV-1a of a byte string, as 16 hex digits (cache keys).
+std::string HashHex(const std::string& bytes);
+
+// A stable description of a method configuration for cache keys.
+std::string MethodConfigString(const std::string& method, const MethodOptions& options);
+
+}  // namespace citymatch
