@@ -222,6 +222,21 @@ ProjectedFace ProjectFace(const SceneFace& face, const ViewGeometry& view) {
   return out;
 }
 
+// Area (px^2) of the face's projection inside the image, ignoring occlusion.
+double ImageArea(const SceneFace& face, const ViewGeometry& view) {
+  const ProjectedFace p = ProjectFace(face, view);
+  if (!p.in_front) return 0;
+  const std::vector<Eigen::Vector2d> in =
+      ClipBox(p.image, -0.5, -0.5, view.width - 0.5, view.height - 0.5);
+  double area = 0;
+  for (size_t i = 0; i < in.size(); ++i) {
+    const Eigen::Vector2d& a = in[i];
+    const Eigen::Vector2d& b = in[(i + 1) % in.size()];
+    area += a.x() * b.y() - a.y() * b.x();
+  }
+  return std::abs(area) / 2;
+}
+
 cv::Mat RasterisePolygon(const std::vector<Eigen::Vector2d>& poly, cv::Size size) {
   cv::Mat mask = cv::Mat::zeros(size, CV_8U);
   if (poly.size() < 3) return mask;
@@ -927,8 +942,20 @@ SynthReport SynthesizeFromPairs(const SynthFromPairsOptions& options) {
         faces.push_back(f);
         face_pair.push_back(j);
       }
-      RenderResult res = RenderView(faces, view, MixSeed(options.seed, pair.line),
-                                    options.photometric);
+      // The unoccluded projected area bounds the visible one: skip the
+      // render when no facade of this image can reach min_coverage.
+      const double pixels = static_cast<double>(view.width) * view.height;
+      double best = 0;
+      for (const SceneFace& f : faces) best = std::max(best, ImageArea(f, view) / pixels);
+      RenderResult res;
+      if (best < 0.9 * options.min_coverage) {
+        for (const SceneFace& f : faces) {
+          res.in_front.push_back(ProjectFace(f, view).in_front);
+          res.visible_pixels.push_back(static_cast<long>(ImageArea(f, view)));
+        }
+      } else {
+        res = RenderView(faces, view, MixSeed(options.seed, pair.line), options.photometric);
+      }
       r->image = res.image;
       r->K = view.K;
       r->pixels = static_cast<long>(view.width) * view.height;
@@ -1106,7 +1133,13 @@ SynthReport SynthesizeProcedural(const SynthProceduralOptions& options) {
     const double pixels = static_cast<double>(view.width) * view.height;
     bool image_written = false;
     for (size_t f = 0; f < faces.size(); ++f) {
-      if (!res.in_front[f]) {
+      // A pair needs its whole ring in front of the camera: evaluation
+      // projects the ring, and a wall cut by the image plane is a poor pair.
+      bool ring_in_front = true;
+      for (const Eigen::Vector3d& x : faces[f].ring) {
+        ring_in_front = ring_in_front && (cam_from_world * x).z() > kNearPlane;
+      }
+      if (!ring_in_front) {
         ++report.skipped_other;
         continue;
       }

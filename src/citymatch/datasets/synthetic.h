@@ -25,7 +25,7 @@ struct SynthFromPairsOptions {
   // Images whose long side exceeds this are rendered at K and size scaled by
   // 1/2^n (the scaled K is written to pairs.txt): the UAV camera (5280x3956)
   // becomes 2640x1978, the car camera (2464x2056) stays native.
-  int max_long_side = 2600;
+  int max_long_side = 2700;
   // Off: no gain/bias/gamma change, blur or noise (the rendered facade equals
   // the bilinearly warped texture), for tests.
   bool photometric = true;
