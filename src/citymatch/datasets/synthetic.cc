@@ -19,8 +19,8 @@
 #include "citymatch/core/progress.h"
 #include "citymatch/core/timer.h"
 #include "citymatch/datasets/tum_facade.h"
-#include "citymatch/image/image.h"
 #include "citymatch/geometry/rigid3d.h"
+#include "citymatch/image/image.h"
 
 namespace citymatch {
 namespace {
@@ -166,19 +166,31 @@ std::vector<Eigen::Vector2d> ClipBox(std::vector<Eigen::Vector2d> poly, double x
   for (int edge = 0; edge < 4 && !poly.empty(); ++edge) {
     auto inside = [&](const Eigen::Vector2d& p) {
       switch (edge) {
-        case 0: return p.x() >= x0;
-        case 1: return p.x() <= x1;
-        case 2: return p.y() >= y0;
-        default: return p.y() <= y1;
+        case 0:
+          return p.x() >= x0;
+        case 1:
+          return p.x() <= x1;
+        case 2:
+          return p.y() >= y0;
+        default:
+          return p.y() <= y1;
       }
     };
     auto cross = [&](const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
       double f = 0;
       switch (edge) {
-        case 0: f = (x0 - a.x()) / (b.x() - a.x()); break;
-        case 1: f = (x1 - a.x()) / (b.x() - a.x()); break;
-        case 2: f = (y0 - a.y()) / (b.y() - a.y()); break;
-        default: f = (y1 - a.y()) / (b.y() - a.y()); break;
+        case 0:
+          f = (x0 - a.x()) / (b.x() - a.x());
+          break;
+        case 1:
+          f = (x1 - a.x()) / (b.x() - a.x());
+          break;
+        case 2:
+          f = (y0 - a.y()) / (b.y() - a.y());
+          break;
+        default:
+          f = (y1 - a.y()) / (b.y() - a.y());
+          break;
       }
       return Eigen::Vector2d(a + (b - a) * f);
     };
@@ -344,8 +356,8 @@ cv::Mat RenderBackgroundAt(const ViewGeometry& view, Rand& rng) {
     // costs more than the rest of the background.
     const int half = static_cast<int>(std::ceil(3.2 * r)) + 2;
     const cv::Rect box =
-        cv::Rect(static_cast<int>(bx) - half, static_cast<int>(std::min(by, hy)) - half,
-                 2 * half, 2 * half + static_cast<int>(std::abs(hy - by))) &
+        cv::Rect(static_cast<int>(bx) - half, static_cast<int>(std::min(by, hy)) - half, 2 * half,
+                 2 * half + static_cast<int>(std::abs(hy - by))) &
         cv::Rect(0, 0, size.width, size.height);
     if (box.area() == 0) continue;
     cv::Mat mask = cv::Mat::zeros(box.size(), CV_8U);
@@ -487,7 +499,8 @@ RenderResult RenderView(const std::vector<SceneFace>& faces, const ViewGeometry&
   const double t_faces = timer.ElapsedSeconds();
   if (photometric) ApplyPhotometric(&result.image, rng);
   char buf[160];
-  std::snprintf(buf, sizeof(buf), "synth render %dx%d: background %.3f s, %zu faces %.3f s, photometric %.3f s",
+  std::snprintf(buf, sizeof(buf),
+                "synth render %dx%d: background %.3f s, %zu faces %.3f s, photometric %.3f s",
                 view.width, view.height, t_background, faces.size(), t_faces - t_background,
                 timer.ElapsedSeconds() - t_faces);
   LogDebug(buf);
@@ -662,7 +675,8 @@ class FacadePainter {
   }
 
   void PaintDoor(double x) {
-    const double w = rng_.Uniform(1.0, 1.4), h = std::min(d_.ground_h - 0.6, rng_.Uniform(2.2, 2.6));
+    const double w = rng_.Uniform(1.0, 1.4),
+                 h = std::min(d_.ground_h - 0.6, rng_.Uniform(2.2, 2.6));
     const cv::Vec3f wood = Jitter({95, 60, 38}, 15, rng_);
     Fill(x - w / 2 - 0.12, 0, x + w / 2 + 0.12, h + 0.12, wall_ * 0.6f);
     Fill(x - w / 2, 0.05, x + w / 2, h, wood);
@@ -682,13 +696,13 @@ class FacadePainter {
     const cv::Vec3f frame = Jitter({50, 50, 55}, 10, rng_);
     PaintFrameColour(x - w / 2, 0.45, x + w / 2, top, frame, 0.08, false);
     if (rng_.Chance(0.7)) {  // sign band with "lettering"
-      static const cv::Vec3f kSigns[] = {{180, 40, 40}, {30, 60, 120}, {230, 200, 60},
-                                         {40, 110, 60}, {30, 30, 30}};
+      static const cv::Vec3f kSigns[] = {
+          {180, 40, 40}, {30, 60, 120}, {230, 200, 60}, {40, 110, 60}, {30, 30, 30}};
       const cv::Vec3f sign = kSigns[rng_.Int(0, 4)];
       const double z0 = top + 0.15, z1 = std::min(d_.ground_h - 0.2, top + 0.6);
       Fill(x - w / 2, z0, x + w / 2, z1, sign);
-      const cv::Vec3f ink = sign[0] + sign[1] + sign[2] > 350 ? cv::Vec3f(20, 20, 20)
-                                                             : cv::Vec3f(240, 240, 230);
+      const cv::Vec3f ink =
+          sign[0] + sign[1] + sign[2] > 350 ? cv::Vec3f(20, 20, 20) : cv::Vec3f(240, 240, 230);
       double lx = x - w / 2 + 0.2;
       while (lx < x + w / 2 - 0.3) {
         const double lw = rng_.Uniform(0.08, 0.22);
@@ -710,7 +724,8 @@ class FacadePainter {
     const double zc = d_.Height() - d_.attic_h;
     Fill(0, zc, d_.Width(), zc + 0.4, light);
     Line(0, zc - 0.02, d_.Width(), zc - 0.02, wall_ * 0.5f, 0.06);
-    for (double x = 0.1; x < d_.Width(); x += 0.3) Fill(x, zc + 0.05, x + 0.12, zc + 0.15, light * 0.8f);
+    for (double x = 0.1; x < d_.Width(); x += 0.3)
+      Fill(x, zc + 0.05, x + 0.12, zc + 0.15, light * 0.8f);
     Fill(0, d_.Height() - 0.15, d_.Width(), d_.Height(), Jitter({120, 110, 105}, 10, rng_));
   }
 
@@ -797,7 +812,8 @@ class FacadePainter {
   void PaintShutter(double x0, double z0, double x1, double z1) {
     const cv::Vec3f c = shutter_ * static_cast<float>(rng_.Uniform(0.92, 1.08));
     Fill(x0, z0, x1, z1, c);
-    for (double z = z0 + 0.05; z < z1 - 0.03; z += 0.055) Line(x0 + 0.04, z, x1 - 0.04, z, c * 0.7f, 0.012);
+    for (double z = z0 + 0.05; z < z1 - 0.03; z += 0.055)
+      Line(x0 + 0.04, z, x1 - 0.04, z, c * 0.7f, 0.012);
     PaintFrameColour(x0, z0, x1, z1, c * 0.85f, 0.04, false);
   }
 
@@ -1020,9 +1036,10 @@ SynthReport SynthesizeFromPairs(const SynthFromPairsOptions& options) {
   progress.Update(static_cast<int>(pairs.size()));
   progress.Finish();
   WriteFileAtomic(JoinPath(options.out_dir, "texture_coords.json"), out_coords.dump(2) + "\n");
-  WriteFileAtomic(JoinPath(options.out_dir, "pairs.txt"), FormatTumPairs(out_pairs));  // last: marks completion
-  LogInfo("synth: wrote " + std::to_string(report.written) + " pairs to " + options.out_dir +
-          " (" + std::to_string(report.skipped_coverage) + " skipped for coverage, " +
+  WriteFileAtomic(JoinPath(options.out_dir, "pairs.txt"),
+                  FormatTumPairs(out_pairs));  // last: marks completion
+  LogInfo("synth: wrote " + std::to_string(report.written) + " pairs to " + options.out_dir + " (" +
+          std::to_string(report.skipped_coverage) + " skipped for coverage, " +
           std::to_string(report.skipped_other) + " other)");
   return report;
 }
@@ -1105,8 +1122,8 @@ SynthReport SynthesizeProcedural(const SynthProceduralOptions& options) {
   for (int c = 0; c < options.num_cameras; ++c) {
     progress.Update(c);
     if (options.max_pairs > 0 && report.written >= options.max_pairs) break;
-    const double frac = options.num_cameras > 1 ? static_cast<double>(c) / (options.num_cameras - 1)
-                                                : 0.5;
+    const double frac =
+        options.num_cameras > 1 ? static_cast<double>(c) / (options.num_cameras - 1) : 0.5;
     const Eigen::Vector3d center =
         offset + Eigen::Vector3d(-4.0 + frac * (street_end - 6.0), rng.Uniform(-1.5, 1.5),
                                  rng.Uniform(1.9, 2.3));

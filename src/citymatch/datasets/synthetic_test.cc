@@ -21,8 +21,8 @@ namespace fs = std::filesystem;
 const std::string kTum = std::string(CITYMATCH_SHARED_DIR) + "/data/tum_facade";
 
 std::string TempDir(const std::string& name) {
-  const fs::path dir = fs::temp_directory_path() /
-                       ("citymatch_synth_" + name + "_" + std::to_string(::getpid()));
+  const fs::path dir =
+      fs::temp_directory_path() / ("citymatch_synth_" + name + "_" + std::to_string(::getpid()));
   fs::remove_all(dir);
   fs::create_directories(dir);
   return dir.string();
@@ -104,9 +104,9 @@ ColourCheck CheckColours(const TumDataset& ds, const TumPair& pair, const TumPai
     for (int j = 0; j <= kGrid; ++j) {
       const Eigen::Vector2d st = lo + (hi - lo).cwiseProduct(Eigen::Vector2d(i, j) / kGrid);
       if (!InsidePolygon(inner, st)) continue;
-      const Eigen::Vector3d x_cam = pose.cam_from_world.rotation * (m.WorldFromSt(st) - m.origin()) +
-                                    (pose.cam_from_world.rotation * m.origin() +
-                                     pose.cam_from_world.translation);
+      const Eigen::Vector3d x_cam =
+          pose.cam_from_world.rotation * (m.WorldFromSt(st) - m.origin()) +
+          (pose.cam_from_world.rotation * m.origin() + pose.cam_from_world.translation);
       if (x_cam.z() < 0.1) continue;
       const Eigen::Vector3d p = pose.K * x_cam;
       const Eigen::Vector2d q(std::round(p.x() / p.z()), std::round(p.y() / p.z()));
@@ -213,7 +213,7 @@ TEST(SynthFromPairs, DefaultOutputIsJpegCloseToTexture) {
   moved.cam_from_world.translation += Eigen::Vector3d(0.5, 0, 0);
   const ColourCheck bad = CheckColours(ds, ds.pairs[0], moved, 45.0);
   EXPECT_GE(good.checked, 40);
-  EXPECT_GT(good.Fraction(), bad.Fraction() + 0.1);
+  EXPECT_GT(good.Fraction(), bad.Fraction() + 0.15);
 }
 
 // A small input dataset: one facade texture, texture_coords.json, and the
@@ -360,7 +360,7 @@ TEST(SynthProcedural, StreetSceneLoadsAndEveryPairSeesItsFacade) {
     EXPECT_GE(ProjectedCoverage(ds, pair, cam.cols, cam.rows), 0.02);
     const ColourCheck good = CheckColours(ds, pair, pair, 24.0);  // JPEG on both images
     EXPECT_GE(good.checked, 30);
-    EXPECT_GE(good.Fraction(), 0.9);
+    EXPECT_GE(good.Fraction(), 0.95);
   }
 }
 
