@@ -867,12 +867,31 @@ class FacadePainter {
 
 // ---------------------------------------------------------------------------
 
+Rigid3d NearestRotationKeepingCenter(const Rigid3d& pose) {
+  const Eigen::Matrix3d& m = pose.rotation;
+  // The centre solves m C = -t exactly for the matrix as stored.
+  const Eigen::Vector3d center = -(m.fullPivLu().solve(pose.translation));
+  Eigen::JacobiSVD<Eigen::Matrix3d> svd(m, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3d r = svd.matrixU() * svd.matrixV().transpose();
+  if (r.determinant() < 0) {
+    Eigen::Matrix3d u = svd.matrixU();
+    u.col(2) *= -1;
+    r = u * svd.matrixV().transpose();
+  }
+  return Rigid3d(r, -(r * center));
+}
+
 SynthReport SynthesizeFromPairs(const SynthFromPairsOptions& options) {
   if (options.pairs_file.empty()) ThrowError("synth: no pairs file given");
   if (options.out_dir.empty()) ThrowError("synth: no output folder given");
   const std::string& pairs_file = options.pairs_file;
   const std::string root = DirName(pairs_file);
-  const std::vector<TumPair> pairs = ReadTumPairs(pairs_file);
+  // The seed stores R to 6 decimals, so it is a rotation only to ~1e-6; a
+  // renderer that used it as is would bake that defect into the "exact" GT
+  // (0.05 deg of arccos noise in every rotation error). Project R onto
+  // SO(3) and keep the camera centre the seed line implies.
+  std::vector<TumPair> pairs = ReadTumPairs(pairs_file);
+  for (TumPair& p : pairs) p.cam_from_world = NearestRotationKeepingCenter(p.cam_from_world);
   const std::string coords_file = JoinPath(root, "texture_coords.json");
   if (!FileExists(coords_file)) {
     ThrowError(coords_file + ": texture_coords.json not found (expected beside " + pairs_file +

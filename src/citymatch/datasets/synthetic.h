@@ -4,6 +4,8 @@
 #include <string>
 #include <vector>
 
+#include "citymatch/geometry/rigid3d.h"
+
 namespace citymatch {
 
 // Synthetic camera-to-texture datasets in the seed layout (facade/..., car/...
@@ -43,6 +45,10 @@ struct SynthReport {
 
 // Throws Error naming the file for a missing or malformed pairs file,
 // texture_coords.json, texture entry or texture image.
+// The rotation nearest to pose.rotation (SVD), with the translation
+// recomputed so the camera centre is unchanged.
+Rigid3d NearestRotationKeepingCenter(const Rigid3d& pose);
+
 SynthReport SynthesizeFromPairs(const SynthFromPairsOptions& options);
 
 // A procedural street scene with procedurally generated facade textures

@@ -382,3 +382,24 @@ TEST(SynthProcedural, Deterministic) {
 
 }  // namespace
 }  // namespace citymatch
+
+namespace citymatch {
+namespace {
+
+TEST(SynthNearestRotation, ProjectsToSo3AndKeepsTheCentre) {
+  // A seed line's R (6 decimals) and t: R is a rotation only to ~1e-6.
+  Eigen::Matrix3d r;
+  r << -0.435871, -0.898433, 0.053233, -0.182398, 0.03026, -0.982759, 0.881333, -0.438066,
+      -0.177062;
+  const Eigen::Vector3d t(5095102.751199759, -34933.12752251777, 1728641.8615355024);
+  const Rigid3d in(r, t);
+  const Rigid3d out = NearestRotationKeepingCenter(in);
+  EXPECT_LT(RotationDefect(out.rotation), 1e-14);
+  EXPECT_GT(RotationDefect(r), 1e-7);
+  const Eigen::Vector3d c_in = -(r.inverse() * t);
+  EXPECT_LT((out.Center() - c_in).norm(), 1e-6);
+  EXPECT_LT((out.rotation - r).cwiseAbs().maxCoeff(), 1e-5);
+}
+
+}  // namespace
+}  // namespace citymatch
