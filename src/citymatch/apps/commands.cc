@@ -45,6 +45,12 @@ void AddTumEvalOptions(CLI::App* cmd, TumEvalOptions* o) {
   cmd->add_flag("--refine", o->refine, "Levenberg-Marquardt refinement of the PnP inliers");
   cmd->add_option("--pnp-iterations", o->pnp_iterations, "RANSAC iterations (OpenCV default 100)")
       ->capture_default_str();
+  cmd->add_option("--estimator", o->estimator, "PnP estimator: opencv (reference) or magsac")
+      ->capture_default_str();
+  cmd->add_option("--jobs", o->jobs, "pairs evaluated in parallel (default: all cores)");
+  cmd->add_flag("--overwrite", o->overwrite, "recompute pairs already stored in --out");
+  cmd->add_option("--cache-dir", o->cache_dir,
+                  "on-disk feature cache (default ~/.cache/citymatch/features; '' disables)");
   cmd->add_option("--mapping", o->mapping,
                   "texture pixel -> world: 'seed' (the reference basis) or 'affine' (least squares)")
       ->capture_default_str();
@@ -139,6 +145,7 @@ int RunCli(int argc, char** argv) {
   CLI::App* eval = app.add_subcommand("eval", "evaluate a method on a benchmark");
   eval->require_subcommand(1);
   TumEvalOptions tum;
+  tum.cache_dir = DefaultFeatureCacheDir();
   std::string tum_out;
   CLI::App* eval_tum = eval->add_subcommand(
       "tum", "camera-to-texture pairs (the seed's TUM facade benchmark, PROTOCOLS.md)");

@@ -64,10 +64,30 @@ AbsolutePoseReport EstimateAbsolutePose(const std::vector<Eigen::Vector2d>& poin
   cv::Mat rvec, tvec;
   std::vector<int> inliers;
   bool ok = false;
+  if (options.estimator != "opencv" && options.estimator != "magsac") {
+    ThrowError("unknown absolute-pose estimator '" + options.estimator +
+               "' (known: opencv, magsac)");
+  }
   try {
-    ok = cv::solvePnPRansac(object, image, K, dist, rvec, tvec, false, options.max_iterations,
-                            static_cast<float>(options.ransac_threshold_px), options.confidence,
-                            inliers, cv::SOLVEPNP_ITERATIVE);
+    if (options.estimator == "opencv") {
+      ok = cv::solvePnPRansac(object, image, K, dist, rvec, tvec, false, options.max_iterations,
+                              static_cast<float>(options.ransac_threshold_px), options.confidence,
+                              inliers, cv::SOLVEPNP_ITERATIVE);
+    } else {
+      cv::UsacParams params;
+      params.sampler = cv::SAMPLING_UNIFORM;
+      params.score = cv::SCORE_METHOD_MAGSAC;
+      params.loMethod = cv::LOCAL_OPTIM_SIGMA;
+      params.threshold = options.ransac_threshold_px;
+      params.confidence = options.confidence;
+      params.maxIterations = options.max_iterations;
+      cv::Mat inlier_mat;
+      ok = cv::solvePnPRansac(object, image, K, dist, rvec, tvec, inlier_mat, params);
+      inliers.clear();
+      for (int i = 0; i < inlier_mat.rows * inlier_mat.cols; ++i) {
+        inliers.push_back(inlier_mat.at<int>(i));
+      }
+    }
   } catch (const cv::Exception& e) {
     report.failure = std::string("solvePnPRansac failed: ") + e.what();
     return report;

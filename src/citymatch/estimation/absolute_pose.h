@@ -18,6 +18,9 @@ struct AbsolutePoseOptions {
   // Levenberg-Marquardt refinement on the RANSAC inliers (off by default for
   // comparability with published numbers).
   bool refine = false;
+  // "opencv": solvePnPRansac (the reference); "magsac": OpenCV's USAC with
+  // MAGSAC++ scoring (UsacParams, same threshold, iterations, confidence).
+  std::string estimator = "opencv";
 };
 
 struct AbsolutePoseReport {

@@ -85,6 +85,22 @@ TEST(AbsolutePose, NoisyWithOutliersAndRefinement) {
   EXPECT_LT(er.center, 0.3);
 }
 
+TEST(AbsolutePose, MagsacEstimator) {
+  const Scene s = MakeScene(400, 1.0, 0.3, 6);
+  AbsolutePoseOptions options;
+  options.estimator = "magsac";
+  options.max_iterations = 1000;
+  const AbsolutePoseReport r = EstimateAbsolutePose(s.pixels, s.world, s.camera, options);
+  ASSERT_TRUE(r.success) << r.failure;
+  EXPECT_GT(r.num_inliers, 240);
+  const AbsolutePoseErrors e = ComputeAbsolutePoseErrors(r.cam_from_world, r.translation_centered,
+                                                         r.origin, s.cam_from_world);
+  EXPECT_LT(e.rotation_deg, 0.1);
+  EXPECT_LT(e.center, 0.3);
+  options.estimator = "bogus";
+  EXPECT_THROW(EstimateAbsolutePose(s.pixels, s.world, s.camera, options), Error);
+}
+
 TEST(AbsolutePose, HonoursLensDistortion) {
   Scene s = MakeScene(150, 0.0, 0.0, 3);
   s.camera.distortion = {-0.12, 0.03, 0.001, -0.0005, 0.0};

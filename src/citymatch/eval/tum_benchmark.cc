@@ -1,6 +1,8 @@
 #include "citymatch/eval/tum_benchmark.h"
 
 #include <cmath>
+#include <cstdlib>
+#include <mutex>
 #include <cstdio>
 #include <limits>
 #include <map>
@@ -14,6 +16,7 @@
 #include "citymatch/datasets/tum_facade.h"
 #include "citymatch/estimation/absolute_pose.h"
 #include "citymatch/eval/metrics.h"
+#include "citymatch/eval/pair_runner.h"
 #include "citymatch/image/image.h"
 
 namespace citymatch {
@@ -38,10 +41,6 @@ std::string FormatThreshold(double t) {
   return ss.str();
 }
 
-struct ImageFeatures {
-  Features features;
-  double seconds = 0.0;
-};
 
 }  // namespace
 
@@ -121,6 +120,17 @@ json SummarizeTum(const std::vector<std::vector<json>>& per_threshold,
   return out;
 }
 
+std::string DefaultFeatureCacheDir() {
+  if (const char* env = std::getenv("CITYMATCH_CACHE")) return JoinPath(env, "features");
+  if (const char* xdg = std::getenv("XDG_CACHE_HOME")) {
+    return JoinPath(JoinPath(xdg, "citymatch"), "features");
+  }
+  if (const char* home = std::getenv("HOME")) {
+    return JoinPath(JoinPath(JoinPath(home, ".cache"), "citymatch"), "features");
+  }
+  return "";
+}
+
 TumEvalResult RunTumEval(const TumEvalOptions& options) {
   if (options.mapping != "seed" && options.mapping != "affine") {
     ThrowError("--mapping must be 'seed' or 'affine', got '" + options.mapping + "'");
@@ -128,6 +138,9 @@ TumEvalResult RunTumEval(const TumEvalOptions& options) {
   if (!(options.ransac_th > 0) && options.ransac_th != -1) {
     ThrowError("--ransac-th must be > 0, or -1 for the sweep; got " +
                FormatThreshold(options.ransac_th));
+  }
+  if (options.estimator != "opencv" && options.estimator != "magsac") {
+    ThrowError("--estimator must be 'opencv' or 'magsac', got '" + options.estimator + "'");
   }
   TumLoadOptions load_options;
   load_options.max_pairs = options.max_pairs;
@@ -142,6 +155,7 @@ TumEvalResult RunTumEval(const TumEvalOptions& options) {
   MethodOptions method_options;
   method_options.resize = options.resize;
   const std::unique_ptr<Method> method = CreateMethod(options.method, method_options);
+  const std::string method_config = MethodConfigString(options.method, method_options);
 
   std::vector<double> thresholds;
   if (options.ransac_th == -1) {
@@ -150,77 +164,94 @@ TumEvalResult RunTumEval(const TumEvalOptions& options) {
     thresholds = {options.ransac_th};
   }
 
-  // Textures and their features are shared by many pairs: decode and
-  // extract each image once.
-  std::map<std::string, cv::Mat> image_cache;
-  std::map<std::string, ImageFeatures> feature_cache;
-  std::map<std::string, TextureMapping> mapping_cache;
-  auto image_of = [&](const std::string& path, bool keep) -> cv::Mat {
-    auto it = image_cache.find(path);
-    if (it != image_cache.end()) return it->second;
-    cv::Mat img = LoadImageRGB(path);
-    if (keep) image_cache[path] = img;
-    return img;
-  };
-  auto features_of = [&](const std::string& path, const cv::Mat& rgb) -> const ImageFeatures& {
-    auto it = feature_cache.find(path);
-    if (it != feature_cache.end()) return it->second;
-    Timer t;
-    ImageFeatures f;
-    f.features = method->Extract(rgb);
-    f.seconds = t.ElapsedSeconds();
-    return feature_cache.emplace(path, std::move(f)).first->second;
-  };
+  // Texture mappings are fixed per face: build (and validate) them up front,
+  // so a bad ring is reported with its pairs line before any work starts.
+  std::map<std::string, TextureMapping> mappings;
+  for (const TumPair& pair : dataset.pairs) {
+    const TexturedFace& face = dataset.FaceFor(pair);
+    if (mappings.count(face.name)) continue;
+    try {
+      mappings.emplace(face.name, options.mapping == "seed" ? TextureMapping::Seed(face)
+                                                            : TextureMapping::AffineFit(face));
+    } catch (const Error& e) {
+      ThrowInputError(dataset.pairs_file, pair.line, e.what());
+    }
+  }
 
-  std::vector<std::vector<json>> per_threshold(thresholds.size());
-  Progress progress("eval tum " + options.method, static_cast<int>(dataset.pairs.size()));
-  for (size_t pi = 0; pi < dataset.pairs.size(); ++pi) {
+  // Everything that determines a record: stored records of another
+  // configuration are never reused.
+  std::string config = "tum|" + method_config + "|estimator=" + options.estimator +
+                       "|mapping=" + options.mapping + "|refine=" + (options.refine ? "1" : "0") +
+                       "|iters=" + std::to_string(options.pnp_iterations) + "|th=";
+  for (double t : thresholds) config += FormatThreshold(t) + ",";
+  config += "|pairs=" + dataset.pairs_file + "|";
+  {
+    std::string listing;
+    for (const TumPair& p : dataset.pairs) listing += p.facade_path + " " + p.image_path + "\n";
+    config += HashHex(listing);
+  }
+
+  // Textures are shared by many pairs: their features are extracted once
+  // (and kept on disk across runs when a cache folder is set).
+  FeatureCache cache(options.cache_dir, method_config);
+  std::mutex image_mutex;
+  std::map<std::string, cv::Mat> texture_images;  // decoded textures (oracle)
+
+  auto evaluate = [&](int pi) -> json {
     const TumPair& pair = dataset.pairs[pi];
     const std::string facade_path = dataset.FacadeImagePath(pair);
     const std::string camera_path = dataset.CameraImagePath(pair);
     const TexturedFace& face = dataset.FaceFor(pair);
-    const cv::Mat texture = image_of(facade_path, true);
-    const cv::Mat camera_image = image_of(camera_path, false);
-
-    auto mit = mapping_cache.find(face.name);
-    if (mit == mapping_cache.end()) {
-      TextureMapping m;
-      try {
-        m = options.mapping == "seed" ? TextureMapping::Seed(face)
-                                      : TextureMapping::AffineFit(face);
-      } catch (const Error& e) {
-        ThrowInputError(dataset.pairs_file, pair.line, e.what());
-      }
-      mit = mapping_cache.emplace(face.name, m).first;
-    }
-    const TextureMapping& mapping = mit->second;
-
-    Camera camera;
-    camera.K = pair.K;
-    camera.width = camera_image.cols;
-    camera.height = camera_image.rows;
+    const TextureMapping& mapping = mappings.at(face.name);
 
     PairMatches pm;
+    int texture_w = 0, texture_h = 0, camera_w = 0, camera_h = 0;
     if (method->sparse()) {
-      const ImageFeatures& f0 = features_of(facade_path, texture);
-      const ImageFeatures& f1 = features_of(camera_path, camera_image);
+      const auto f0 = cache.Get(facade_path, [&] { return LoadImageRGB(facade_path); }, *method);
+      const auto f1 = cache.Get(camera_path, [&] { return LoadImageRGB(camera_path); }, *method);
       Timer t;
-      pm.matches = method->MatchFeatures(f0.features, f1.features);
+      pm.matches = method->MatchFeatures(f0->features, f1->features);
       pm.match_seconds = t.ElapsedSeconds();
-      pm.extract_seconds = f0.seconds + f1.seconds;
-      pm.keypoints0 = f0.features.keypoints;
-      pm.keypoints1 = f1.features.keypoints;
+      pm.extract_seconds = f0->extract_seconds + f1->extract_seconds;
+      pm.keypoints0 = f0->features.keypoints;
+      pm.keypoints1 = f1->features.keypoints;
+      texture_w = f0->features.image_width;
+      texture_h = f0->features.image_height;
+      camera_w = f1->features.image_width;
+      camera_h = f1->features.image_height;
     } else {
+      cv::Mat texture;
+      {
+        std::lock_guard<std::mutex> lock(image_mutex);
+        auto it = texture_images.find(facade_path);
+        if (it == texture_images.end()) {
+          it = texture_images.emplace(facade_path, LoadImageRGB(facade_path)).first;
+        }
+        texture = it->second;
+      }
+      const cv::Mat camera_image = LoadImageRGB(camera_path);
+      texture_w = texture.cols;
+      texture_h = texture.rows;
+      camera_w = camera_image.cols;
+      camera_h = camera_image.rows;
       PairGroundTruth gt;
       gt.face = &face;
-      gt.texture_width = texture.cols;
-      gt.texture_height = texture.rows;
-      gt.camera = camera;
+      gt.texture_width = texture_w;
+      gt.texture_height = texture_h;
+      gt.camera.K = pair.K;
+      gt.camera.width = camera_w;
+      gt.camera.height = camera_h;
       gt.cam_from_world = pair.cam_from_world;
       Timer t;
       pm = method->MatchPair(texture, camera_image, &gt);
-      if (pm.match_seconds == 0.0 && pm.extract_seconds == 0.0) pm.match_seconds = t.ElapsedSeconds();
+      if (pm.match_seconds == 0.0 && pm.extract_seconds == 0.0) {
+        pm.match_seconds = t.ElapsedSeconds();
+      }
     }
+    Camera camera;
+    camera.K = pair.K;
+    camera.width = camera_w;
+    camera.height = camera_h;
 
     // Matched texture pixels -> world through the texture coordinates.
     std::vector<Eigen::Vector2d> points2d;
@@ -231,69 +262,90 @@ TumEvalResult RunTumEval(const TumEvalOptions& options) {
           m.i1 >= static_cast<int>(pm.keypoints1.size())) {
         ThrowError("method " + options.method + " returned a match index out of range");
       }
-      const Eigen::Vector3d world =
-          mapping.WorldFromPixel(pm.keypoints0[m.i0], texture.cols, texture.rows);
+      const Eigen::Vector3d world = mapping.WorldFromPixel(pm.keypoints0[m.i0], texture_w, texture_h);
       points3d.push_back(world);
       points2d.push_back(pm.keypoints1[m.i1]);
       reproj.push_back(ReprojectionError(camera, pair.cam_from_world, world, points2d.back()));
     }
 
-    json base;
-    base["index"] = pi;
-    base["line"] = pair.line;
-    base["facade"] = pair.facade_path;
-    base["image"] = pair.image_path;
-    base["num_keypoints0"] = pm.keypoints0.size();
-    base["num_keypoints1"] = pm.keypoints1.size();
-    base["num_keypoints"] = (pm.keypoints0.size() + pm.keypoints1.size()) / 2.0;
-    base["num_matches"] = pm.matches.size();
+    json rec;
+    rec["index"] = pi;
+    rec["line"] = pair.line;
+    rec["facade"] = pair.facade_path;
+    rec["image"] = pair.image_path;
+    rec["num_keypoints0"] = pm.keypoints0.size();
+    rec["num_keypoints1"] = pm.keypoints1.size();
+    rec["num_keypoints"] = (pm.keypoints0.size() + pm.keypoints1.size()) / 2.0;
+    rec["num_matches"] = pm.matches.size();
     for (double t : kPrecisionThresholds) {
-      base["prec@" + FormatThreshold(t) + "px"] = FractionBelow(reproj, t);
+      rec["prec@" + FormatThreshold(t) + "px"] = FractionBelow(reproj, t);
     }
-    base["time_extract_s"] = pm.extract_seconds;
-    base["time_match_s"] = pm.match_seconds;
+    rec["time_extract_s"] = pm.extract_seconds;
+    rec["time_match_s"] = pm.match_seconds;
+    rec["time_s"] = pm.extract_seconds + pm.match_seconds;
 
-    for (size_t ti = 0; ti < thresholds.size(); ++ti) {
+    json by_threshold = json::array();
+    for (double th : thresholds) {
       AbsolutePoseOptions pose_options;
-      pose_options.ransac_threshold_px = thresholds[ti];
+      pose_options.ransac_threshold_px = th;
       pose_options.refine = options.refine;
       pose_options.max_iterations = options.pnp_iterations;
-      Timer t;
+      pose_options.estimator = options.estimator;
       const AbsolutePoseReport report =
           EstimateAbsolutePose(points2d, points3d, camera, pose_options);
-      const double pose_seconds = t.ElapsedSeconds();
-      json rec = base;
-      rec["ransac_th"] = thresholds[ti];
-      rec["ransac_success"] = report.success;
-      rec["ransac_inl"] = report.num_inliers;
-      rec["ransac_inl%"] =
+      json est;
+      est["ransac_th"] = th;
+      est["ransac_success"] = report.success;
+      est["ransac_inl"] = report.num_inliers;
+      est["ransac_inl%"] =
           pm.matches.empty() ? 0.0 : static_cast<double>(report.num_inliers) / pm.matches.size();
-      rec["time_pose_s"] = pose_seconds;
-      rec["time_s"] = pm.extract_seconds + pm.match_seconds;
       if (report.success) {
         const AbsolutePoseErrors e = ComputeAbsolutePoseErrors(
             report.cam_from_world, report.translation_centered, report.origin,
             pair.cam_from_world);
-        rec["abs_pose_error_R"] = Finite(e.rotation_deg);
-        rec["abs_pose_error_t"] = Finite(e.translation);
-        rec["center_error"] = Finite(e.center);
+        est["abs_pose_error_R"] = Finite(e.rotation_deg);
+        est["abs_pose_error_t"] = Finite(e.translation);
+        est["center_error"] = Finite(e.center);
         const Eigen::Matrix3d& r = report.cam_from_world.rotation;
-        rec["R"] = {r(0, 0), r(0, 1), r(0, 2), r(1, 0), r(1, 1), r(1, 2), r(2, 0), r(2, 1), r(2, 2)};
+        est["R"] = {r(0, 0), r(0, 1), r(0, 2), r(1, 0), r(1, 1), r(1, 2), r(2, 0), r(2, 1), r(2, 2)};
         const Eigen::Vector3d& tw = report.cam_from_world.translation;
-        rec["t"] = {tw.x(), tw.y(), tw.z()};
+        est["t"] = {tw.x(), tw.y(), tw.z()};
         const Eigen::Vector3d c = report.origin - r.transpose() * report.translation_centered;
-        rec["center"] = {c.x(), c.y(), c.z()};
+        est["center"] = {c.x(), c.y(), c.z()};
       } else {
-        rec["abs_pose_error_R"] = nullptr;
-        rec["abs_pose_error_t"] = nullptr;
-        rec["center_error"] = nullptr;
-        rec["failure"] = report.failure;
+        est["abs_pose_error_R"] = nullptr;
+        est["abs_pose_error_t"] = nullptr;
+        est["center_error"] = nullptr;
+        est["failure"] = report.failure;
       }
-      per_threshold[ti].push_back(std::move(rec));
+      by_threshold.push_back(std::move(est));
     }
-    if (options.progress) progress.Update(static_cast<int>(pi + 1));
+    rec["by_threshold"] = std::move(by_threshold);
+    return rec;
+  };
+
+  PairRunnerOptions runner;
+  runner.label = "eval tum " + options.method;
+  runner.out_dir = options.out_dir;
+  runner.config = config;
+  runner.jobs = options.jobs;
+  runner.overwrite = options.overwrite;
+  runner.progress = options.progress;
+  const std::vector<json> records =
+      RunPairs(static_cast<int>(dataset.pairs.size()), evaluate, runner);
+
+  // One flat record per pair and threshold.
+  std::vector<std::vector<json>> per_threshold(thresholds.size());
+  for (const json& rec : records) {
+    for (size_t ti = 0; ti < thresholds.size(); ++ti) {
+      json flat = rec;
+      flat.erase("by_threshold");
+      for (auto it = rec["by_threshold"][ti].begin(); it != rec["by_threshold"][ti].end(); ++it) {
+        flat[it.key()] = it.value();
+      }
+      per_threshold[ti].push_back(std::move(flat));
+    }
   }
-  progress.Finish();
 
   size_t best = 0;
   json summary = SummarizeTum(per_threshold, thresholds, &best);
@@ -305,7 +357,8 @@ TumEvalResult RunTumEval(const TumEvalOptions& options) {
   for (auto it = summary.begin(); it != summary.end(); ++it) {
     if (!ordered.contains(it.key())) ordered[it.key()] = it.value();
   }
-  ordered["estimator"] = "opencv";
+  ordered["benchmark"] = "tum";
+  ordered["estimator"] = options.estimator;
   ordered["mapping"] = options.mapping;
   ordered["resize"] = options.resize;
   ordered["pose_refinement"] = options.refine;

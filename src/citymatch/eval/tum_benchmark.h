@@ -20,8 +20,16 @@ struct TumEvalOptions {
   int pnp_iterations = 100;
   std::string mapping = "seed";     // texture pixel -> world: "seed" or "affine"
   bool skip_missing_images = false; // skip pairs whose camera image is absent (and say so)
+  std::string estimator = "opencv"; // PnP: "opencv" (reference) or "magsac"
+  int jobs = 0;                     // pairs evaluated in parallel; <= 0: all cores
+  bool overwrite = false;           // ignore stored per-pair records
+  std::string cache_dir;            // on-disk feature cache; empty: memory only
   bool progress = true;
 };
+
+// ~/.cache/citymatch/features ($CITYMATCH_CACHE/features or
+// $XDG_CACHE_HOME/citymatch/features when set).
+std::string DefaultFeatureCacheDir();
 
 struct TumEvalResult {
   nlohmann::json summary;             // the keys of summary.json
