@@ -1,0 +1,281 @@
+#include "citymatch/viz/plot.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "citymatch/core/error.h"
+#include "citymatch/core/file_util.h"
+#include "citymatch/eval/metrics.h"
+
+namespace citymatch {
+namespace {
+
+constexpr int kFont = cv::FONT_HERSHEY_SIMPLEX;
+constexpr int kShift = 4;  // subpixel bits for lines
+const cv::Scalar kBlack(0, 0, 0);
+const cv::Scalar kDark(40, 40, 40);
+const cv::Scalar kGrid(225, 225, 225);
+const cv::Scalar kThresholdLine(150, 150, 150);
+
+cv::Point ToFixed(double x, double y) {
+  return cv::Point(static_cast<int>(std::lround(x * (1 << kShift))),
+                   static_cast<int>(std::lround(y * (1 << kShift))));
+}
+
+// A "nice" tick step (1, 2 or 5 times a power of ten) giving about
+// `target` intervals on [0, range].
+double NiceStep(double range, int target) {
+  const double raw = range / target;
+  const double p = std::pow(10.0, std::floor(std::log10(raw)));
+  const double m = raw / p;
+  const double nice = m < 1.5 ? 1 : m < 3 ? 2 : m < 7 ? 5 : 10;
+  return nice * p;
+}
+
+// Shortest decimal form with up to 6 significant digits ("0.5", "10", "1e-04" never).
+std::string FormatTick(double v) {
+  if (std::fabs(v) < 1e-12) return "0";
+  char buf[32];
+  for (int decimals = 0; decimals <= 6; ++decimals) {
+    std::snprintf(buf, sizeof(buf), "%.*f", decimals, v);
+    if (std::fabs(std::atof(buf) - v) < 1e-9 * std::max(1.0, std::fabs(v))) return buf;
+  }
+  std::snprintf(buf, sizeof(buf), "%g", v);
+  return buf;
+}
+
+void PutText(cv::Mat& img, const std::string& text, cv::Point origin, double scale,
+             const cv::Scalar& color, int thickness = 1) {
+  cv::putText(img, text, origin, kFont, scale, color, thickness, cv::LINE_AA);
+}
+
+cv::Size TextSize(const std::string& text, double scale, int thickness = 1) {
+  int baseline = 0;
+  return cv::getTextSize(text, kFont, scale, thickness, &baseline);
+}
+
+void DashedLine(cv::Mat& img, cv::Point2d a, cv::Point2d b, const cv::Scalar& color,
+                double dash, double gap) {
+  const cv::Point2d d = b - a;
+  const double length = std::hypot(d.x, d.y);
+  if (length <= 0) return;
+  const cv::Point2d u = d / length;
+  for (double s = 0; s < length; s += dash + gap) {
+    const double e = std::min(length, s + dash);
+    const cv::Point2d p = a + u * s, q = a + u * e;
+    cv::line(img, ToFixed(p.x, p.y), ToFixed(q.x, q.y), color, 1, cv::LINE_AA, kShift);
+  }
+}
+
+}  // namespace
+
+cv::Scalar CurveColor(size_t k) {
+  // matplotlib tab10, RGB: people read these plots next to Python ones.
+  static const cv::Scalar kColors[] = {
+      {31, 119, 180}, {255, 127, 14}, {44, 160, 44},   {214, 39, 40},  {148, 103, 189},
+      {140, 86, 75},  {227, 119, 194}, {127, 127, 127}, {188, 189, 34}, {23, 190, 207}};
+  return kColors[k % 10];
+}
+
+cv::Mat PlotCumulativeErrors(const std::vector<ErrorCurve>& curves, const PlotOptions& options) {
+  const int width = std::max(300, options.width);
+  const int height = std::max(200, options.height);
+  double x_max = options.x_max;
+  if (!(x_max > 0)) {
+    x_max = 1.0;
+    if (!options.thresholds.empty()) {
+      x_max = *std::max_element(options.thresholds.begin(), options.thresholds.end());
+    }
+  }
+  if (!(x_max > 0) || !std::isfinite(x_max)) x_max = 1.0;
+
+  cv::Mat img(height, width, CV_8UC3, cv::Scalar(255, 255, 255));
+  const double tick_scale = 0.5, label_scale = 0.6, title_scale = 0.7;
+
+  // Plot area margins: y tick labels + rotated y label on the left, x tick
+  // labels + x label below, title above.
+  const int left = 80, right = 25, top = options.title.empty() ? 25 : 50, bottom = 65;
+  const cv::Rect area(left, top, width - left - right, height - top - bottom);
+  // Data inset from the axes box, so curves at recall 0 or 1 or at error 0
+  // are not hidden under the box lines.
+  constexpr int kInset = 8;
+  const cv::Rect data(area.x + kInset, area.y + kInset, area.width - 2 * kInset,
+                      area.height - 2 * kInset);
+  auto px = [&](double x) { return data.x + x / x_max * data.width; };
+  auto py = [&](double r) { return data.y + (1.0 - r) * data.height; };
+
+  // Grid and ticks.
+  const double x_step = NiceStep(x_max, 10);
+  std::vector<double> x_ticks;
+  for (int i = 0; i * x_step <= x_max * (1 + 1e-9); ++i) x_ticks.push_back(i * x_step);
+  std::vector<double> y_ticks;
+  for (int i = 0; i <= 10; ++i) y_ticks.push_back(i / 10.0);
+  for (double x : x_ticks) {
+    cv::line(img, ToFixed(px(x), area.y), ToFixed(px(x), area.br().y), kGrid, 1, cv::LINE_AA,
+             kShift);
+    const std::string s = FormatTick(x);
+    const cv::Size ts = TextSize(s, tick_scale);
+    cv::line(img, ToFixed(px(x), area.br().y), ToFixed(px(x), area.br().y + 5), kBlack, 1,
+             cv::LINE_AA, kShift);
+    PutText(img, s, cv::Point(static_cast<int>(std::lround(px(x) - ts.width / 2.0)),
+                              area.br().y + 10 + ts.height),
+            tick_scale, kDark);
+  }
+  for (double r : y_ticks) {
+    cv::line(img, ToFixed(area.x, py(r)), ToFixed(area.br().x, py(r)), kGrid, 1, cv::LINE_AA,
+             kShift);
+    const std::string s = FormatTick(r);
+    const cv::Size ts = TextSize(s, tick_scale);
+    cv::line(img, ToFixed(area.x - 5, py(r)), ToFixed(area.x, py(r)), kBlack, 1, cv::LINE_AA,
+             kShift);
+    PutText(img, s, cv::Point(area.x - 9 - ts.width,
+                              static_cast<int>(std::lround(py(r) + ts.height / 2.0))),
+            tick_scale, kDark);
+  }
+
+  // Thresholds the AUCs are reported at.
+  for (double t : options.thresholds) {
+    if (t > 0 && t <= x_max) {
+      DashedLine(img, {px(t), static_cast<double>(area.y)}, {px(t), static_cast<double>(area.br().y)},
+                 kThresholdLine, 6, 4);
+    }
+  }
+
+  // Curves, clipped to the plot area (x beyond x_max is cut at x_max). The
+  // mask records where they run, so the legend can avoid them.
+  cv::Mat curve_mask(height, width, CV_8U, cv::Scalar(0));
+  for (size_t c = 0; c < curves.size(); ++c) {
+    std::vector<double> e;
+    for (double v : curves[c].errors) e.push_back(std::isnan(v) ? HUGE_VAL : std::max(0.0, v));
+    std::sort(e.begin(), e.end());
+    const size_t n = e.size();
+    if (n == 0) continue;
+    std::vector<cv::Point> pts = {ToFixed(px(0), py(0))};
+    double prev_x = 0.0, prev_r = 0.0;
+    bool clipped = false;
+    for (size_t i = 0; i < n && !clipped; ++i) {
+      const double r = static_cast<double>(i + 1) / n;
+      if (e[i] > x_max) {
+        // Cut the segment to the next point at x_max (inf: stays flat).
+        const double r_cut =
+            std::isfinite(e[i]) ? prev_r + (r - prev_r) * (x_max - prev_x) / (e[i] - prev_x)
+                                : prev_r;
+        pts.push_back(ToFixed(px(x_max), py(r_cut)));
+        clipped = true;
+        break;
+      }
+      pts.push_back(ToFixed(px(e[i]), py(r)));
+      prev_x = e[i];
+      prev_r = r;
+    }
+    if (!clipped) pts.push_back(ToFixed(px(x_max), py(prev_r)));
+    cv::polylines(img, pts, false, CurveColor(c), 2, cv::LINE_AA, kShift);
+    cv::polylines(curve_mask, pts, false, cv::Scalar(255), 3, cv::LINE_8, kShift);
+  }
+
+  // Axes box on top of grid and curves.
+  cv::rectangle(img, area, kBlack, 1, cv::LINE_8);
+
+  // Labels and title.
+  {
+    const cv::Size ts = TextSize(options.x_label, label_scale);
+    PutText(img, options.x_label,
+            cv::Point(area.x + (area.width - ts.width) / 2, height - 14), label_scale, kBlack);
+  }
+  if (!options.y_label.empty()) {
+    const cv::Size ts = TextSize(options.y_label, label_scale);
+    cv::Mat label(ts.height + 10, ts.width + 4, CV_8UC3, cv::Scalar(255, 255, 255));
+    PutText(label, options.y_label, cv::Point(2, ts.height + 3), label_scale, kBlack);
+    cv::Mat rotated;
+    cv::rotate(label, rotated, cv::ROTATE_90_COUNTERCLOCKWISE);
+    const int x = 12;
+    const int y = std::max(0, area.y + (area.height - rotated.rows) / 2);
+    if (y + rotated.rows <= height && x + rotated.cols <= width) {
+      rotated.copyTo(img(cv::Rect(x, y, rotated.cols, rotated.rows)));
+    }
+  }
+  if (!options.title.empty()) {
+    const cv::Size ts = TextSize(options.title, title_scale);
+    PutText(img, options.title, cv::Point((width - ts.width) / 2, 18 + ts.height), title_scale,
+            kBlack);
+  }
+
+  // Legend inside the plot, in the corner the curves cross least (good
+  // methods run along the top, weak ones along the bottom); ties go to the
+  // lower right.
+  if (!curves.empty()) {
+    std::string heading = "AUC (%)";
+    if (!options.thresholds.empty()) {
+      heading = "AUC@";
+      for (size_t i = 0; i < options.thresholds.size(); ++i) {
+        heading += (i ? "/" : "") + FormatTick(options.thresholds[i]);
+      }
+      heading += options.threshold_unit + " (%)";
+    }
+    std::vector<std::string> lines;
+    for (const ErrorCurve& curve : curves) {
+      std::string line = curve.label;
+      if (!options.thresholds.empty()) {
+        const std::vector<double> aucs = ErrorAuc(curve.errors, options.thresholds);
+        line += ": ";
+        for (size_t i = 0; i < aucs.size(); ++i) {
+          char buf[32];
+          std::snprintf(buf, sizeof(buf), "%s%.1f", i ? " / " : "", 100.0 * aucs[i]);
+          line += buf;
+        }
+      }
+      lines.push_back(line);
+    }
+    const double legend_scale = 0.5;
+    const int row = 22, swatch = 26, pad = 10;
+    int text_w = TextSize(heading, legend_scale).width - swatch - 6;
+    for (const std::string& l : lines) text_w = std::max(text_w, TextSize(l, legend_scale).width);
+    const int box_w = pad + swatch + 6 + text_w + pad;
+    const int box_h = pad + row * static_cast<int>(lines.size() + 1) + pad / 2;
+    const int x0 = area.br().x - box_w - 10, x1 = area.x + 10;
+    const int y0 = area.br().y - box_h - 10, y1 = area.y + 10;
+    const std::vector<cv::Rect> candidates = {
+        {x0, y0, box_w, box_h}, {x1, y1, box_w, box_h}, {x0, y1, box_w, box_h},
+        {x1, y0, box_w, box_h}, {x0, area.y + (area.height - box_h) / 2, box_w, box_h}};
+    cv::Rect box = candidates[0];
+    int best_overlap = -1;
+    for (const cv::Rect& c : candidates) {
+      const cv::Rect r = c & cv::Rect(0, 0, width, height);
+      const int overlap = r.area() > 0 ? cv::countNonZero(curve_mask(r)) : 0;
+      if (best_overlap < 0 || overlap < best_overlap) {
+        best_overlap = overlap;
+        box = c;
+      }
+    }
+    cv::Mat roi = img(box & cv::Rect(0, 0, width, height));
+    cv::Mat white(roi.size(), roi.type(), cv::Scalar(255, 255, 255));
+    cv::addWeighted(roi, 0.15, white, 0.85, 0.0, roi);  // translucent so grid stays visible
+    cv::rectangle(img, box, cv::Scalar(160, 160, 160), 1, cv::LINE_8);
+    PutText(img, heading, cv::Point(box.x + pad, box.y + pad + 12), legend_scale, kBlack);
+    for (size_t i = 0; i < lines.size(); ++i) {
+      const int y = box.y + pad + row * static_cast<int>(i + 1) + 12;
+      cv::line(img, ToFixed(box.x + pad, y - 5), ToFixed(box.x + pad + swatch, y - 5),
+               CurveColor(i), 2, cv::LINE_AA, kShift);
+      PutText(img, lines[i], cv::Point(box.x + pad + swatch + 6, y), legend_scale, kBlack);
+    }
+  }
+  return img;
+}
+
+std::string EncodePngRGB(const cv::Mat& rgb) {
+  if (rgb.empty() || rgb.type() != CV_8UC3) ThrowError("EncodePngRGB expects an 8-bit RGB image");
+  cv::Mat bgr;
+  cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
+  std::vector<uchar> buffer;
+  if (!cv::imencode(".png", bgr, buffer)) ThrowError("PNG encoding failed");
+  return std::string(buffer.begin(), buffer.end());
+}
+
+void WritePngRGB(const std::string& path, const cv::Mat& rgb) {
+  WriteFileAtomic(path, EncodePngRGB(rgb));
+}
+
+}  // namespace citymatch
