@@ -32,8 +32,8 @@ cv::Mat ComparePlot(const std::vector<std::string>& dirs) {
   }
   bool same_count = true;
   for (const ErrorCurve& c : curves) same_count &= c.errors.size() == curves[0].errors.size();
-  return PlotCumulativeErrors(
-      curves, OptionsFor(runs[0].benchmark, curves[0].errors.size(), same_count));
+  return PlotCumulativeErrors(curves,
+                              OptionsFor(runs[0].benchmark, curves[0].errors.size(), same_count));
 }
 
 void WriteComparePlot(const std::vector<std::string>& dirs, const std::string& png_path) {
@@ -46,7 +46,8 @@ cv::Mat ErrorCurvePlot(const nlohmann::json& summary, const std::vector<nlohmann
   std::string label = summary.contains("method") && summary["method"].is_string()
                           ? summary["method"].get<std::string>()
                           : "method";
-  const std::vector<ErrorCurve> curves = {{label, PrimaryErrors(summary, pairs, benchmark, source)}};
+  const std::vector<ErrorCurve> curves = {
+      {label, PrimaryErrors(summary, pairs, benchmark, source)}};
   return PlotCumulativeErrors(curves, OptionsFor(benchmark, pairs.size(), true));
 }
 

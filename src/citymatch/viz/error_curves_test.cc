@@ -28,7 +28,8 @@ TEST(ErrorCurves, ComparePlotWritesPngAndIsDeterministic) {
   const std::string root = mkdtemp(tmpl);
   const json s1 = {{"method", "a"}, {"auc_R@1deg", 0.1}};
   const json s2 = {{"method", "b"}, {"auc_R@1deg", 0.2}};
-  const std::string a = MakeRun(root, "a", s1, "{\"center_error\": 0.2}\n{\"center_error\": null}\n");
+  const std::string a =
+      MakeRun(root, "a", s1, "{\"center_error\": 0.2}\n{\"center_error\": null}\n");
   const std::string b = MakeRun(root, "b", s2, "{\"center_error\": 0.0}\n{\"center_error\": 3}\n");
   const std::string png = JoinPath(root, "cmp.png");
   WriteComparePlot({a, b}, png);

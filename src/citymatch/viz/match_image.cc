@@ -12,9 +12,9 @@ namespace citymatch {
 namespace {
 
 cv::Mat AsRgb(const cv::Mat& image, const char* which) {
-  if (image.empty() || image.depth() != CV_8U ||
-      (image.channels() != 3 && image.channels() != 1)) {
-    ThrowError(std::string("DrawMatches: ") + which + " must be a non-empty 8-bit RGB or gray image");
+  if (image.empty() || image.depth() != CV_8U || (image.channels() != 3 && image.channels() != 1)) {
+    ThrowError(std::string("DrawMatches: ") + which +
+               " must be a non-empty 8-bit RGB or gray image");
   }
   if (image.channels() == 3) return image;
   cv::Mat rgb;
@@ -122,7 +122,7 @@ cv::Mat DrawMatches(const cv::Mat& rgb0_in, const cv::Mat& rgb1_in,
   };
   const int thickness = std::max(1, options.thickness);
   for (int pass = 0; pass < 2; ++pass) {
-    const bool want_inlier = pass == 1;
+    const bool want_inlier = pass == 0;
     const cv::Scalar color = want_inlier ? kInlierColor : kOutlierColor;
     for (int k : drawn) {
       if (inlier[k] != want_inlier) continue;

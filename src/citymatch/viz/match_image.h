@@ -27,7 +27,8 @@ inline const cv::Scalar kOutlierColor(230, 0, 0);
 
 // Side-by-side image of a pair (8-bit RGB, or gray which is shown as RGB)
 // with its matches: green where inlier[k], red otherwise (outliers are drawn
-// first so the green lines stay visible). Keypoints are in the pixels of
+// last: there are usually few, and hidden under the inliers they would not
+// show). Keypoints are in the pixels of
 // rgb0 / rgb1 and are scaled with the images (pixel-centre convention). A
 // header line above the images reads "title | N matches | K inliers (p%) |
 // metric". When more than max_drawn_matches are given, every (N/max)-th is

@@ -35,8 +35,10 @@ TEST(DrawMatches, SizeAndColours) {
   EXPECT_GT(header, 10);
   // Midpoints of the two lines: image-0 x 50 -> image-1 x 100*2+0.5 + 310.
   const int mid_x = (50 + 310 + 200) / 2;
-  EXPECT_TRUE(IsGreen(img.at<cv::Vec3b>(header + 50, mid_x))) << img.at<cv::Vec3b>(header + 50, mid_x);
-  EXPECT_TRUE(IsRed(img.at<cv::Vec3b>(header + 150, mid_x))) << img.at<cv::Vec3b>(header + 150, mid_x);
+  EXPECT_TRUE(IsGreen(img.at<cv::Vec3b>(header + 50, mid_x)))
+      << img.at<cv::Vec3b>(header + 50, mid_x);
+  EXPECT_TRUE(IsRed(img.at<cv::Vec3b>(header + 150, mid_x)))
+      << img.at<cv::Vec3b>(header + 150, mid_x);
   // Away from the lines the images are untouched.
   EXPECT_EQ(img.at<cv::Vec3b>(header + 100, mid_x), cv::Vec3b(128, 128, 128));
   // The gap stays white, the header has dark text.

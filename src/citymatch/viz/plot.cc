@@ -57,8 +57,8 @@ cv::Size TextSize(const std::string& text, double scale, int thickness = 1) {
   return cv::getTextSize(text, kFont, scale, thickness, &baseline);
 }
 
-void DashedLine(cv::Mat& img, cv::Point2d a, cv::Point2d b, const cv::Scalar& color,
-                double dash, double gap) {
+void DashedLine(cv::Mat& img, cv::Point2d a, cv::Point2d b, const cv::Scalar& color, double dash,
+                double gap) {
   const cv::Point2d d = b - a;
   const double length = std::hypot(d.x, d.y);
   if (length <= 0) return;
@@ -75,7 +75,7 @@ void DashedLine(cv::Mat& img, cv::Point2d a, cv::Point2d b, const cv::Scalar& co
 cv::Scalar CurveColor(size_t k) {
   // matplotlib tab10, RGB: people read these plots next to Python ones.
   static const cv::Scalar kColors[] = {
-      {31, 119, 180}, {255, 127, 14}, {44, 160, 44},   {214, 39, 40},  {148, 103, 189},
+      {31, 119, 180}, {255, 127, 14},  {44, 160, 44},   {214, 39, 40},  {148, 103, 189},
       {140, 86, 75},  {227, 119, 194}, {127, 127, 127}, {188, 189, 34}, {23, 190, 207}};
   return kColors[k % 10];
 }
@@ -120,8 +120,9 @@ cv::Mat PlotCumulativeErrors(const std::vector<ErrorCurve>& curves, const PlotOp
     const cv::Size ts = TextSize(s, tick_scale);
     cv::line(img, ToFixed(px(x), area.br().y), ToFixed(px(x), area.br().y + 5), kBlack, 1,
              cv::LINE_AA, kShift);
-    PutText(img, s, cv::Point(static_cast<int>(std::lround(px(x) - ts.width / 2.0)),
-                              area.br().y + 10 + ts.height),
+    PutText(img, s,
+            cv::Point(static_cast<int>(std::lround(px(x) - ts.width / 2.0)),
+                      area.br().y + 10 + ts.height),
             tick_scale, kDark);
   }
   for (double r : y_ticks) {
@@ -131,16 +132,17 @@ cv::Mat PlotCumulativeErrors(const std::vector<ErrorCurve>& curves, const PlotOp
     const cv::Size ts = TextSize(s, tick_scale);
     cv::line(img, ToFixed(area.x - 5, py(r)), ToFixed(area.x, py(r)), kBlack, 1, cv::LINE_AA,
              kShift);
-    PutText(img, s, cv::Point(area.x - 9 - ts.width,
-                              static_cast<int>(std::lround(py(r) + ts.height / 2.0))),
-            tick_scale, kDark);
+    PutText(
+        img, s,
+        cv::Point(area.x - 9 - ts.width, static_cast<int>(std::lround(py(r) + ts.height / 2.0))),
+        tick_scale, kDark);
   }
 
   // Thresholds the AUCs are reported at.
   for (double t : options.thresholds) {
     if (t > 0 && t <= x_max) {
-      DashedLine(img, {px(t), static_cast<double>(area.y)}, {px(t), static_cast<double>(area.br().y)},
-                 kThresholdLine, 6, 4);
+      DashedLine(img, {px(t), static_cast<double>(area.y)},
+                 {px(t), static_cast<double>(area.br().y)}, kThresholdLine, 6, 4);
     }
   }
 
@@ -160,9 +162,9 @@ cv::Mat PlotCumulativeErrors(const std::vector<ErrorCurve>& curves, const PlotOp
       const double r = static_cast<double>(i + 1) / n;
       if (e[i] > x_max) {
         // Cut the segment to the next point at x_max (inf: stays flat).
-        const double r_cut =
-            std::isfinite(e[i]) ? prev_r + (r - prev_r) * (x_max - prev_x) / (e[i] - prev_x)
-                                : prev_r;
+        const double r_cut = std::isfinite(e[i])
+                                 ? prev_r + (r - prev_r) * (x_max - prev_x) / (e[i] - prev_x)
+                                 : prev_r;
         pts.push_back(ToFixed(px(x_max), py(r_cut)));
         clipped = true;
         break;
@@ -172,6 +174,17 @@ cv::Mat PlotCumulativeErrors(const std::vector<ErrorCurve>& curves, const PlotOp
       prev_r = r;
     }
     if (!clipped) pts.push_back(ToFixed(px(x_max), py(prev_r)));
+    // Tied errors give runs of points on one vertical; their joints would
+    // show as notches in the anti-aliased line.
+    std::vector<cv::Point> merged;
+    for (const cv::Point& p : pts) {
+      if (merged.size() >= 2 && merged[merged.size() - 2].x == p.x && merged.back().x == p.x) {
+        merged.back() = p;
+      } else {
+        merged.push_back(p);
+      }
+    }
+    pts.swap(merged);
     cv::polylines(img, pts, false, CurveColor(c), 2, cv::LINE_AA, kShift);
     cv::polylines(curve_mask, pts, false, cv::Scalar(255), 3, cv::LINE_8, kShift);
   }
@@ -182,8 +195,8 @@ cv::Mat PlotCumulativeErrors(const std::vector<ErrorCurve>& curves, const PlotOp
   // Labels and title.
   {
     const cv::Size ts = TextSize(options.x_label, label_scale);
-    PutText(img, options.x_label,
-            cv::Point(area.x + (area.width - ts.width) / 2, height - 14), label_scale, kBlack);
+    PutText(img, options.x_label, cv::Point(area.x + (area.width - ts.width) / 2, height - 14),
+            label_scale, kBlack);
   }
   if (!options.y_label.empty()) {
     const cv::Size ts = TextSize(options.y_label, label_scale);
@@ -235,11 +248,16 @@ cv::Mat PlotCumulativeErrors(const std::vector<ErrorCurve>& curves, const PlotOp
     for (const std::string& l : lines) text_w = std::max(text_w, TextSize(l, legend_scale).width);
     const int box_w = pad + swatch + 6 + text_w + pad;
     const int box_h = pad + row * static_cast<int>(lines.size() + 1) + pad / 2;
-    const int x0 = area.br().x - box_w - 10, x1 = area.x + 10;
-    const int y0 = area.br().y - box_h - 10, y1 = area.y + 10;
+    // Right / left / centre columns, bottom / top / middle rows; earlier
+    // candidates win ties.
+    const int xr = area.br().x - box_w - 10, xl = area.x + 10,
+              xc = area.x + (area.width - box_w) / 2;
+    const int yb = area.br().y - box_h - 10, yt = area.y + 10,
+              ym = area.y + (area.height - box_h) / 2;
     const std::vector<cv::Rect> candidates = {
-        {x0, y0, box_w, box_h}, {x1, y1, box_w, box_h}, {x0, y1, box_w, box_h},
-        {x1, y0, box_w, box_h}, {x0, area.y + (area.height - box_h) / 2, box_w, box_h}};
+        {xr, yb, box_w, box_h}, {xl, yt, box_w, box_h}, {xr, yt, box_w, box_h},
+        {xl, yb, box_w, box_h}, {xr, ym, box_w, box_h}, {xl, ym, box_w, box_h},
+        {xc, yb, box_w, box_h}, {xc, yt, box_w, box_h}, {xc, ym, box_w, box_h}};
     cv::Rect box = candidates[0];
     int best_overlap = -1;
     for (const cv::Rect& c : candidates) {
