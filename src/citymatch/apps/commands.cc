@@ -14,7 +14,12 @@
 #include "citymatch/core/timer.h"
 #include "citymatch/core/version.h"
 #include "citymatch/datasets/synthetic.h"
+#include "citymatch/eval/compare.h"
 #include "citymatch/eval/tum_benchmark.h"
+#include "citymatch/image/image.h"
+#include "citymatch/viz/error_curves.h"
+#include "citymatch/viz/match_image.h"
+#include "citymatch/viz/plot.h"
 #include "citymatch/matching/method.h"
 
 namespace citymatch {
@@ -56,13 +61,64 @@ void AddTumEvalOptions(CLI::App* cmd, TumEvalOptions* o) {
       ->capture_default_str();
 }
 
-int RunEvalTum(TumEvalOptions o, const std::string& out) {
+// Side-by-side picture of a camera-to-texture pair: green where the match's
+// world point reprojects within 30 px of its camera pixel under the GT pose.
+void DrawTumPair(const std::string& out_dir, const std::string& method, const TumPairDetail& d) {
+  const cv::Mat texture = LoadImageRGB(d.facade_image);
+  const cv::Mat image = LoadImageRGB(d.camera_image);
+  std::vector<Eigen::Vector2d> camera_pixels;
+  for (const Match& m : d.matches->matches) camera_pixels.push_back(d.matches->keypoints1[m.i1]);
+  const std::vector<bool> flags =
+      ReprojectionInlierFlags(*d.world, camera_pixels, d.camera, d.cam_from_world_gt, 30.0);
+  DrawMatchesOptions options;
+  options.title = method + "  pair " + std::to_string(d.index);
+  char metric[128];
+  const nlohmann::json& rec = *d.record;
+  std::snprintf(metric, sizeof(metric), "green: reprojection < 30 px with the GT pose; P@30px %.3f",
+                rec.value("prec@30px", 0.0));
+  options.metric = metric;
+  const cv::Mat picture = DrawMatches(texture, image, d.matches->keypoints0,
+                                      d.matches->keypoints1, d.matches->matches, flags, options);
+  char name[64];
+  std::snprintf(name, sizeof(name), "pair_%04d.png", d.index);
+  WritePngRGB(JoinPath(JoinPath(out_dir, "viz"), name), picture);
+}
+
+int RunEvalTum(TumEvalOptions o, const std::string& out, int viz) {
   o.out_dir = out.empty() ? JoinPath("results", "tum_" + SafeName(o.method)) : out;
   o.progress = true;
+  if (viz > 0) {
+    o.viz_pairs = viz;
+    const std::string out_dir = o.out_dir;
+    const std::string method = o.method;
+    o.visualize = [out_dir, method](const TumPairDetail& d) { DrawTumPair(out_dir, method, d); };
+  }
   const TumEvalResult r = RunTumEval(o);
+  const std::string curve = JoinPath(o.out_dir, "error_curve.png");
+  WriteErrorCurvePng(r.summary, r.pairs, curve);
   std::cout << FormatTumTable({r.summary});
-  std::cout << "wrote " << JoinPath(o.out_dir, "summary.json") << " and "
-            << JoinPath(o.out_dir, "pairs.jsonl") << "\n";
+  std::cout << "wrote " << JoinPath(o.out_dir, "summary.json") << ", "
+            << JoinPath(o.out_dir, "pairs.jsonl") << " and " << curve;
+  if (viz > 0) std::cout << " (match pictures in " << JoinPath(o.out_dir, "viz") << ")";
+  std::cout << "\n";
+  return 0;
+}
+
+int RunCompare(const std::vector<std::string>& dirs, const std::string& format,
+               const std::string& out, const std::string& plot) {
+  const std::string table = CompareTable(dirs, format);
+  if (out.empty()) {
+    std::cout << table;
+  } else {
+    WriteFileAtomic(out, table);
+    std::cout << "wrote " << out << "\n";
+  }
+  std::string png = plot;
+  if (png.empty()) {
+    png = out.empty() ? "compare.png" : out.substr(0, out.rfind('.')) + ".png";
+  }
+  WriteComparePlot(dirs, png);
+  std::cout << "wrote " << png << "\n";
   return 0;
 }
 
@@ -152,6 +208,8 @@ int RunCli(int argc, char** argv) {
   AddTumEvalOptions(eval_tum, &tum);
   eval_tum->add_option("--method", tum.method, "method name (see `citymatch methods`)")->required();
   eval_tum->add_option("--out", tum_out, "output folder (default results/tum_<method>)");
+  int tum_viz = 0;
+  eval_tum->add_option("--viz", tum_viz, "write match pictures of the first N pairs to OUT/viz");
 
   // methods
   CLI::App* methods = app.add_subcommand("methods", "list every method and whether it can run here");
@@ -175,6 +233,21 @@ int RunCli(int argc, char** argv) {
                     "skip pairs whose facade covers less than this fraction of the image")
       ->capture_default_str();
 
+  // compare
+  CLI::App* compare = app.add_subcommand(
+      "compare", "one table (and one error-curve plot) across the results of several evals");
+  std::vector<std::string> compare_dirs;
+  std::string compare_format = "md", compare_out, compare_plot;
+  compare->add_option("dirs", compare_dirs, "result folders (each with summary.json, pairs.jsonl)")
+      ->required();
+  compare->add_option("--format", compare_format, "md or csv")
+      ->check(CLI::IsMember({"md", "csv"}))
+      ->capture_default_str();
+  compare->add_option("--out", compare_out, "write the table to this file instead of stdout");
+  compare->add_option("--plot", compare_plot,
+                      "PNG of every method's cumulative error curve (default: beside --out, "
+                      "or compare.png)");
+
   // demo
   CLI::App* demo = app.add_subcommand(
       "demo", "generate the built-in procedural dataset and compare every available method");
@@ -190,7 +263,8 @@ int RunCli(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
   if (quiet) SetLogLevel(LogLevel::kWarning);
 
-  if (eval_tum->parsed()) return RunEvalTum(tum, tum_out);
+  if (eval_tum->parsed()) return RunEvalTum(tum, tum_out, tum_viz);
+  if (compare->parsed()) return RunCompare(compare_dirs, compare_format, compare_out, compare_plot);
   if (methods->parsed()) return RunMethods();
   if (synth->parsed()) {
     if (synth_procedural == !synth_from.empty()) {

@@ -321,6 +321,18 @@ TumEvalResult RunTumEval(const TumEvalOptions& options) {
       by_threshold.push_back(std::move(est));
     }
     rec["by_threshold"] = std::move(by_threshold);
+    if (options.visualize && pi < options.viz_pairs) {
+      TumPairDetail detail;
+      detail.index = pi;
+      detail.facade_image = facade_path;
+      detail.camera_image = camera_path;
+      detail.matches = &pm;
+      detail.world = &points3d;
+      detail.camera = camera;
+      detail.cam_from_world_gt = pair.cam_from_world;
+      detail.record = &rec;
+      options.visualize(detail);
+    }
     return rec;
   };
 

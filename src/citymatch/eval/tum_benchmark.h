@@ -1,5 +1,6 @@
 #pragma once
 
+#include <functional>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -7,6 +8,18 @@
 #include "citymatch/matching/method.h"
 
 namespace citymatch {
+
+// What a picture of one evaluated pair needs (see TumEvalOptions::visualize).
+struct TumPairDetail {
+  int index = 0;
+  std::string facade_image;  // full paths
+  std::string camera_image;
+  const PairMatches* matches = nullptr;               // original-resolution keypoints
+  const std::vector<Eigen::Vector3d>* world = nullptr;  // world point of each match
+  Camera camera;
+  Rigid3d cam_from_world_gt;
+  const nlohmann::json* record = nullptr;
+};
 
 struct TumEvalOptions {
   std::string data_dir;
@@ -25,6 +38,10 @@ struct TumEvalOptions {
   bool overwrite = false;           // ignore stored per-pair records
   std::string cache_dir;            // on-disk feature cache; empty: memory only
   bool progress = true;
+  // Called (from worker threads) for pairs with index < viz_pairs that are
+  // evaluated in this run; the apps layer draws the match pictures.
+  int viz_pairs = 0;
+  std::function<void(const TumPairDetail&)> visualize;
 };
 
 // ~/.cache/citymatch/features ($CITYMATCH_CACHE/features or
