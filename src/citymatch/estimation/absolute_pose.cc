@@ -121,6 +121,19 @@ AbsolutePoseReport EstimateAbsolutePose(const std::vector<Eigen::Vector2d>& poin
   report.cam_from_world = Rigid3d(rotation, t - rotation * report.origin);
   for (int idx : inliers) report.inlier_mask[idx] = 1;
   report.num_inliers = static_cast<int>(inliers.size());
+  {
+    std::vector<cv::Point2d> projected;
+    cv::projectPoints(object, rvec, tvec, K, dist, projected);
+    for (int i = 0; i < n; ++i) {
+      const double dx = projected[i].x - image.at<double>(i, 0);
+      const double dy = projected[i].y - image.at<double>(i, 1);
+      // Points behind the camera never count.
+      const Eigen::Vector3d x_cam = rotation * (points3d[i] - report.origin) + t;
+      if (x_cam.z() > 0 && std::sqrt(dx * dx + dy * dy) < options.ransac_threshold_px) {
+        ++report.num_inliers_final;
+      }
+    }
+  }
   report.success = true;
   return report;
 }

@@ -33,7 +33,13 @@ struct AbsolutePoseReport {
   Eigen::Vector3d origin = Eigen::Vector3d::Zero();
   Eigen::Vector3d translation_centered = Eigen::Vector3d::Zero();
   std::vector<char> inlier_mask;
+  // Inliers of the best minimal-sample model, as OpenCV reports them (the
+  // reference value; the final pose is refit on them but they are not
+  // recounted, so with planar points they can be a small part of the
+  // correct correspondences).
   int num_inliers = 0;
+  // Correspondences within the threshold under the FINAL pose.
+  int num_inliers_final = 0;
 };
 
 // PnP + RANSAC (OpenCV solvePnPRansac, SOLVEPNP_ITERATIVE) on world points

@@ -54,6 +54,7 @@ TEST(AbsolutePose, ExactCorrespondencesAtUtmMagnitude) {
   const AbsolutePoseReport r = EstimateAbsolutePose(s.pixels, s.world, s.camera, {});
   ASSERT_TRUE(r.success) << r.failure;
   EXPECT_EQ(r.num_inliers, 200);
+  EXPECT_EQ(r.num_inliers_final, 200);
   const AbsolutePoseErrors e = ComputeAbsolutePoseErrors(r.cam_from_world, r.translation_centered,
                                                          r.origin, s.cam_from_world);
   EXPECT_LT(e.rotation_deg, 1e-3);

@@ -62,7 +62,7 @@ json SummarizeTum(const std::vector<std::vector<json>>& per_threshold,
   size_t best = 0;
   for (size_t ti = 0; ti < per_threshold.size(); ++ti) {
     const std::vector<json>& pairs = per_threshold[ti];
-    std::vector<double> rot, trans, center, success, inl, inl_ratio, kps, matches, time;
+    std::vector<double> rot, trans, center, success, inl, inl_final, inl_ratio, kps, matches, time;
     std::map<double, std::vector<double>> prec;
     for (const json& p : pairs) {
       rot.push_back(ValueOr(p, "abs_pose_error_R", kInf));
@@ -70,6 +70,7 @@ json SummarizeTum(const std::vector<std::vector<json>>& per_threshold,
       center.push_back(ValueOr(p, "center_error", kInf));
       success.push_back(p.value("ransac_success", false) ? 1.0 : 0.0);
       inl.push_back(ValueOr(p, "ransac_inl", 0));
+      inl_final.push_back(ValueOr(p, "ransac_inl_final", 0));
       inl_ratio.push_back(ValueOr(p, "ransac_inl%", 0));
       kps.push_back(ValueOr(p, "num_keypoints", 0));
       matches.push_back(ValueOr(p, "num_matches", 0));
@@ -98,6 +99,7 @@ json SummarizeTum(const std::vector<std::vector<json>>& per_threshold,
     s["ransac_success"] = Mean(success);
     s["mransac_inl"] = Mean(inl);
     s["mransac_inl%"] = Mean(inl_ratio);
+    s["mransac_inl_final"] = Mean(inl_final);
     s["mnum_keypoints"] = Mean(kps);
     s["mnum_matches"] = Mean(matches);
     s["time_per_pair_s"] = Mean(time);
@@ -297,6 +299,7 @@ TumEvalResult RunTumEval(const TumEvalOptions& options) {
       est["ransac_th"] = th;
       est["ransac_success"] = report.success;
       est["ransac_inl"] = report.num_inliers;
+      est["ransac_inl_final"] = report.num_inliers_final;
       est["ransac_inl%"] =
           pm.matches.empty() ? 0.0 : static_cast<double>(report.num_inliers) / pm.matches.size();
       if (report.success) {

@@ -75,3 +75,124 @@ TEST(FormatTumTable, OneRowPerSummary) {
 
 }  // namespace
 }  // namespace citymatch
+
+// End to end on the procedural street (exact GT): the oracle must give
+// perfect metrics, and the runner's resume and parallelism must not change
+// any result.
+#include <filesystem>
+
+#include "citymatch/core/file_util.h"
+#include "citymatch/datasets/synthetic.h"
+
+namespace citymatch {
+namespace {
+
+namespace fs = std::filesystem;
+
+const std::string& ProceduralData() {
+  static const std::string dir = [] {
+    const fs::path p = fs::temp_directory_path() / "citymatch_tum_benchmark_test_street";
+    fs::remove_all(p);
+    SynthProceduralOptions o;
+    o.out_dir = p.string();
+    o.seed = 3;
+    SynthesizeProcedural(o);
+    return p.string();
+  }();
+  return dir;
+}
+
+json WithoutTimes(json j) {
+  for (auto it = j.begin(); it != j.end();) {
+    if (it.key().rfind("time", 0) == 0) {
+      it = j.erase(it);
+    } else {
+      ++it;
+    }
+  }
+  return j;
+}
+
+TEST(TumEvalEndToEnd, OracleIsPerfectOnProceduralData) {
+  TumEvalOptions o;
+  o.data_dir = ProceduralData();
+  o.method = "oracle";
+  o.progress = false;
+  const TumEvalResult r = RunTumEval(o);
+  const json& s = r.summary;
+  ASSERT_GE(s["num_pairs"].get<int>(), 5);
+  for (const char* key : {"mprec@5px", "mprec@10px", "mprec@30px", "auc_R@1deg", "auc_t@0.5m",
+                          "auc_center@0.5m", "ransac_success"}) {
+    EXPECT_GE(s[key].get<double>(), 0.999) << key;
+  }
+  for (const json& p : r.pairs) {
+    EXPECT_LT(p["center_error"].get<double>(), 1e-3);
+    EXPECT_LT(p["abs_pose_error_R"].get<double>(), 0.01);
+    // Every oracle correspondence fits the final pose (OpenCV's own inlier
+    // count, of its best minimal sample, can be much smaller on a plane).
+    EXPECT_EQ(p["ransac_inl_final"], p["num_matches"]);
+    EXPECT_GT(p["ransac_inl"].get<int>(), 0);
+  }
+}
+
+TEST(TumEvalEndToEnd, SweepReportsBestThreshold) {
+  TumEvalOptions o;
+  o.data_dir = ProceduralData();
+  o.method = "oracle";
+  o.ransac_th = -1;
+  o.max_pairs = 3;
+  o.progress = false;
+  const json s = RunTumEval(o).summary;
+  EXPECT_TRUE(s.contains("best_ransac_th"));
+  EXPECT_EQ(s["sweep_abs_pose_mAA"].size(), 5u);
+  EXPECT_EQ(s["num_pairs"], 3);
+}
+
+TEST(TumEvalEndToEnd, ResumeAndJobsGiveIdenticalResults) {
+  const fs::path out = fs::temp_directory_path() / "citymatch_tum_resume_test";
+  const fs::path cache = fs::temp_directory_path() / "citymatch_tum_resume_cache";
+  fs::remove_all(out);
+  fs::remove_all(cache);
+  TumEvalOptions o;
+  o.data_dir = ProceduralData();
+  o.method = "orb+nn";
+  o.max_pairs = 6;
+  o.out_dir = out.string();
+  o.cache_dir = cache.string();
+  o.jobs = 1;
+  o.progress = false;
+  const TumEvalResult first = RunTumEval(o);
+  const std::string first_summary = ReadFile((out / "summary.json").string());
+
+  // Simulate an interrupted run: drop two records, corrupt a third and a
+  // cached feature file; the rerun (2 jobs) must recompute them.
+  fs::path record_dir;
+  for (const auto& e : fs::directory_iterator(out / "records")) record_dir = e.path();
+  ASSERT_FALSE(record_dir.empty());
+  fs::remove(record_dir / "1.json");
+  fs::remove(record_dir / "4.json");
+  WriteFileAtomic((record_dir / "2.json").string(), "{\"_config\": \"trunc");
+  for (const auto& e : fs::directory_iterator(cache)) {
+    WriteFileAtomic(e.path().string(), "garbage");
+    break;
+  }
+  o.jobs = 2;
+  const TumEvalResult second = RunTumEval(o);
+  ASSERT_EQ(first.pairs.size(), second.pairs.size());
+  for (size_t i = 0; i < first.pairs.size(); ++i) {
+    EXPECT_EQ(WithoutTimes(first.pairs[i]).dump(), WithoutTimes(second.pairs[i]).dump()) << i;
+  }
+  EXPECT_EQ(WithoutTimes(first.summary).dump(), WithoutTimes(second.summary).dump());
+
+  // A third run reuses every stored record: summary.json is byte-identical.
+  RunTumEval(o);
+  const std::string third_summary = ReadFile((out / "summary.json").string());
+  const json a = json::parse(ReadFile((out / "summary.json").string()));
+  EXPECT_EQ(WithoutTimes(json::parse(first_summary)).dump(), WithoutTimes(a).dump());
+  o.overwrite = false;
+  RunTumEval(o);
+  EXPECT_EQ(third_summary, ReadFile((out / "summary.json").string()));
+}
+
+}  // namespace
+}  // namespace citymatch
