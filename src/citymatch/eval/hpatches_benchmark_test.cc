@@ -248,6 +248,10 @@ TEST(HPatchesBenchmark, DumpGraffitiMatchesForReference) {
     dump.push_back(j);
   }
   WriteFileAtomic(out, dump.dump() + "\n");
+  // Our own evaluation beside it, for the parity report.
+  HPatchesEvalOptions o = GraffitiOptions();
+  o.out_dir = std::string(out) + ".eval";
+  RunHPatchesEval(o);
 }
 
 // Parity with glue-factory's own eval functions (eval_matches_homography,
@@ -264,12 +268,13 @@ TEST(HPatchesBenchmark, MatchesGlueFactoryReferenceOnGraffiti) {
     // Identical matches are the premise of the comparison.
     ASSERT_EQ(o["num_matches"].get<int>(), r["num_matches"].get<int>()) << o["name"];
     EXPECT_DOUBLE_EQ(o["num_keypoints"].get<double>(), r["num_keypoints"].get<double>());
-    EXPECT_NEAR(o["prec@1px"].get<double>(), r["prec@1px"].get<double>(), 1e-9) << o["name"];
-    EXPECT_NEAR(o["prec@3px"].get<double>(), r["prec@3px"].get<double>(), 1e-9) << o["name"];
-    // The reference DLT runs in float32 on a near-singular system.
+    // The reference fractions are float32.
+    EXPECT_NEAR(o["prec@1px"].get<double>(), r["prec@1px"].get<double>(), 1e-6) << o["name"];
+    EXPECT_NEAR(o["prec@3px"].get<double>(), r["prec@3px"].get<double>(), 1e-6) << o["name"];
+    // The reference DLT runs in float32 (measured: 3e-6 relative).
     const double dlt_o = Num(o["H_error_dlt"]), dlt_r = Num(r["H_error_dlt"]);
     if (std::isfinite(dlt_r)) {
-      EXPECT_NEAR(dlt_o, dlt_r, 1e-2 * std::max(1.0, dlt_r)) << o["name"];
+      EXPECT_NEAR(dlt_o, dlt_r, 1e-4 * std::max(1.0, dlt_r)) << o["name"];
     }
     for (auto it = r["ransac"].begin(); it != r["ransac"].end(); ++it) {
       const json& ot = o["ransac"][it.key()];
