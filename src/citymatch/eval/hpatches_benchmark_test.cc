@@ -214,11 +214,15 @@ HPatchesEvalOptions GraffitiOptions() {
 }
 
 // Writes our sift+flann keypoints and matches on v_graffiti (in resized
-// coordinates) for scripts/fixtures/hpatches_reference.py. Runs only when
-// CITYMATCH_HPATCHES_DUMP names the output file.
+// coordinates), the input of scripts/fixtures/hpatches_reference.py, to
+// $CITYMATCH_HPATCHES_DUMP (or a temporary file), and checks the dump reads
+// back with the pairs and keypoint counts the committed reference saw.
 TEST(HPatchesBenchmark, DumpGraffitiMatchesForReference) {
-  const char* out = std::getenv("CITYMATCH_HPATCHES_DUMP");
-  if (!out) GTEST_SKIP() << "set CITYMATCH_HPATCHES_DUMP to write the dump";
+  const char* env = std::getenv("CITYMATCH_HPATCHES_DUMP");
+  const std::string out_path =
+      env ? std::string(env)
+          : (std::filesystem::temp_directory_path() / "citymatch_graffiti_dump.json").string();
+  const char* out = out_path.c_str();
   MethodOptions mo;
   mo.resize = 480;
   mo.resize_side = ResizeSide::kShort;
@@ -248,6 +252,16 @@ TEST(HPatchesBenchmark, DumpGraffitiMatchesForReference) {
     dump.push_back(j);
   }
   WriteFileAtomic(out, dump.dump() + "\n");
+  const json back = json::parse(ReadFile(out));
+  const json ref = json::parse(ReadFile(kReferenceFixture));
+  ASSERT_EQ(back.size(), ref["pairs"].size());
+  for (size_t i = 0; i < back.size(); ++i) {
+    EXPECT_EQ(back[i]["name"], ref["pairs"][i]["name"]);
+    EXPECT_EQ(back[i]["matches"].size(), ref["pairs"][i]["num_matches"].get<size_t>());
+    EXPECT_DOUBLE_EQ(
+        (back[i]["keypoints0"].size() + back[i]["keypoints1"].size()) / 2.0,
+        ref["pairs"][i]["num_keypoints"].get<double>());
+  }
   // Our own evaluation beside it, for the parity report.
   HPatchesEvalOptions o = GraffitiOptions();
   o.out_dir = std::string(out) + ".eval";
