@@ -1,0 +1,124 @@
+#include "citymatch/estimation/relative_pose.h"
+
+#include <cmath>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/core.hpp>
+
+#include "citymatch/core/error.h"
+
+namespace citymatch {
+namespace {
+
+// Puts cv::theRNG() in the state a fresh thread has and restores the
+// caller's state on scope exit.
+class ScopedFreshRng {
+ public:
+  ScopedFreshRng() : saved_(cv::theRNG().state) { cv::theRNG().state = cv::RNG().state; }
+  ~ScopedFreshRng() { cv::theRNG().state = saved_; }
+
+ private:
+  uint64 saved_;
+};
+
+}  // namespace
+
+const std::vector<double>& RelativePoseSweepThresholds() {
+  static const std::vector<double> kThresholds = {0.5, 1.0, 1.5, 2.0, 2.5, 3.0};
+  return kThresholds;
+}
+
+void CheckRelativePoseEstimator(const std::string& name) {
+  if (name != "opencv" && name != "magsac") {
+    ThrowError("unknown relative pose estimator '" + name + "' (known: opencv, magsac)");
+  }
+}
+
+RelativePoseReport EstimateRelativePose(const std::vector<Eigen::Vector2d>& points0,
+                                        const std::vector<Eigen::Vector2d>& points1,
+                                        const Eigen::Matrix3d& K0, const Eigen::Matrix3d& K1,
+                                        const RelativePoseOptions& options) {
+  CheckRelativePoseEstimator(options.estimator);
+  RelativePoseReport report;
+  const int n = static_cast<int>(points0.size());
+  report.inlier_mask.assign(n, 0);
+  if (points1.size() != points0.size()) {
+    report.failure = "point counts differ";
+    return report;
+  }
+  if (n < std::max(options.min_matches, 5)) {
+    report.failure = "fewer than " + std::to_string(std::max(options.min_matches, 5)) +
+                     " matches (" + std::to_string(n) + ")";
+    return report;
+  }
+  if (!(options.ransac_threshold_px > 0)) {
+    report.failure = "RANSAC threshold must be > 0";
+    return report;
+  }
+  const double f_mean = (K0(0, 0) + K0(1, 1) + K1(0, 0) + K1(1, 1)) / 4.0;
+  const double threshold = options.ransac_threshold_px / f_mean;
+
+  cv::Mat pts0(n, 2, CV_64F), pts1(n, 2, CV_64F);
+  for (int i = 0; i < n; ++i) {
+    pts0.at<double>(i, 0) = (points0[i].x() - K0(0, 2)) / K0(0, 0);
+    pts0.at<double>(i, 1) = (points0[i].y() - K0(1, 2)) / K0(1, 1);
+    pts1.at<double>(i, 0) = (points1[i].x() - K1(0, 2)) / K1(0, 0);
+    pts1.at<double>(i, 1) = (points1[i].y() - K1(1, 2)) / K1(1, 1);
+  }
+  if (!cv::checkRange(pts0) || !cv::checkRange(pts1)) {
+    report.failure = "non-finite point";
+    return report;
+  }
+
+  const cv::Mat eye = cv::Mat::eye(3, 3, CV_64F);
+  const int method = options.estimator == "magsac" ? cv::USAC_MAGSAC : cv::RANSAC;
+  ScopedFreshRng fresh_rng;
+  cv::Mat e_all, mask;
+  try {
+    e_all = cv::findEssentialMat(pts0, pts1, eye, method, options.confidence, threshold, mask);
+  } catch (const cv::Exception& e) {
+    // Degenerate configurations make some OpenCV paths assert; that is a
+    // failed estimate, not a program error.
+    report.failure = std::string("findEssentialMat: ") + e.what();
+    return report;
+  }
+  if (e_all.empty() || e_all.rows % 3 != 0 || mask.empty()) {
+    report.failure = "no essential matrix";
+    return report;
+  }
+  report.num_candidates = e_all.rows / 3;
+  int best = 0;
+  for (int k = 0; k < report.num_candidates; ++k) {
+    const cv::Mat e = e_all.rowRange(3 * k, 3 * k + 3).clone();
+    cv::Mat r, t;
+    int count = 0;
+    try {
+      // `mask` is deliberately shared across candidates (see the header).
+      count = cv::recoverPose(e, pts0, pts1, eye, r, t, mask);
+    } catch (const cv::Exception&) {
+      continue;
+    }
+    if (count > best) {
+      best = count;
+      Eigen::Matrix3d rot;
+      Eigen::Vector3d trans;
+      for (int i = 0; i < 3; ++i) {
+        trans(i) = t.at<double>(i);
+        for (int j = 0; j < 3; ++j) rot(i, j) = r.at<double>(i, j);
+      }
+      report.cam1_from_cam0 = Rigid3d(rot, trans);
+      const cv::Mat m = mask.reshape(1, n);
+      for (int i = 0; i < n; ++i) report.inlier_mask[i] = m.at<uchar>(i) > 0 ? 1 : 0;
+    }
+  }
+  if (best == 0) {
+    report.failure = "no essential matrix with points in front of both cameras";
+    report.inlier_mask.assign(n, 0);
+    return report;
+  }
+  report.success = true;
+  report.num_inliers = 0;
+  for (char c : report.inlier_mask) report.num_inliers += c;
+  return report;
+}
+
+}  // namespace citymatch
