@@ -79,9 +79,9 @@ std::vector<CalibratedPair> ReadCalibratedPairs(const std::string& pairs_file) {
     for (int k = 0; k < 2; ++k) {
       const std::string defect = IntrinsicDefect(k == 0 ? p.K0 : p.K1);
       if (!defect.empty()) {
-        ThrowInputError(pairs_file, line,
-                        std::string(k == 0 ? "K0" : "K1") + " is not an intrinsic matrix: " +
-                            defect);
+        ThrowInputError(
+            pairs_file, line,
+            std::string(k == 0 ? "K0" : "K1") + " is not an intrinsic matrix: " + defect);
       }
     }
     // 1e-4 tolerates values printed to 6 decimals and catches a transposed,

@@ -84,7 +84,8 @@ TEST(CalibratedPairs, RoundTripsThroughFormat) {
   TempDir dir;
   const std::string f = dir.Write("p.txt", Line(kK, kK, kIdentityPose));
   const std::vector<CalibratedPair> a = ReadCalibratedPairs(f);
-  const std::vector<CalibratedPair> b = ReadCalibratedPairs(dir.Write("q.txt", FormatCalibratedPairs(a)));
+  const std::vector<CalibratedPair> b =
+      ReadCalibratedPairs(dir.Write("q.txt", FormatCalibratedPairs(a)));
   ASSERT_EQ(b.size(), 1u);
   EXPECT_EQ(b[0].K0, a[0].K0);
   EXPECT_EQ(b[0].cam1_from_cam0.translation, a[0].cam1_from_cam0.translation);
@@ -102,17 +103,14 @@ TEST(CalibratedPairs, ErrorsNameFileLineAndProblem) {
   ExpectErrorContaining([&] { ReadCalibratedPairs(nonfinite); },
                         {nonfinite + ":2:", "field 7", "K0[4]", "not a finite number", "nan"});
 
-  const std::string not_rot =
-      dir.Write("rot.txt", Line(kK, kK, "1 0 0 0 1 0 0 0 1.01 0.5 0 0"));
+  const std::string not_rot = dir.Write("rot.txt", Line(kK, kK, "1 0 0 0 1 0 0 0 1.01 0.5 0 0"));
   ExpectErrorContaining([&] { ReadCalibratedPairs(not_rot); },
                         {not_rot + ":1:", "R is not a rotation"});
 
-  const std::string not_k =
-      dir.Write("k.txt", Line(kK, "100 0 50 0 -110 40 0 0 1", kIdentityPose));
+  const std::string not_k = dir.Write("k.txt", Line(kK, "100 0 50 0 -110 40 0 0 1", kIdentityPose));
   ExpectErrorContaining([&] { ReadCalibratedPairs(not_k); },
                         {not_k + ":1:", "K1 is not an intrinsic matrix", "positive"});
-  const std::string lower =
-      dir.Write("l.txt", Line("100 0 50 3 110 40 0 0 1", kK, kIdentityPose));
+  const std::string lower = dir.Write("l.txt", Line("100 0 50 3 110 40 0 0 1", kK, kIdentityPose));
   ExpectErrorContaining([&] { ReadCalibratedPairs(lower); },
                         {lower + ":1:", "K0 is not an intrinsic matrix", "upper triangular"});
   const std::string skew = dir.Write("s.txt", Line("100 2 50 0 110 40 0 0 1", kK, kIdentityPose));
@@ -124,9 +122,9 @@ TEST(CalibratedPairs, MissingImageNamesFileAndLine) {
   fs::create_directories(JoinPath(dir.path(), "images"));
   dir.Write("images/a.png", "x");
   dir.Write("images/b.png", "x");
-  const std::string pairs = dir.Write(
-      "pairs_calibrated.txt", Line(kK, kK, kIdentityPose) + "a.png c.png " + kK + " " + kK +
-                                  " " + kIdentityPose + "\n");
+  const std::string pairs =
+      dir.Write("pairs_calibrated.txt", Line(kK, kK, kIdentityPose) + "a.png c.png " + kK + " " +
+                                            kK + " " + kIdentityPose + "\n");
   ExpectErrorContaining([&] { LoadCalibratedPairs(dir.path()); },
                         {pairs + ":2:", "image 'c.png' not found"});
 }

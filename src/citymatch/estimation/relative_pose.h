@@ -19,13 +19,13 @@ struct RelativePoseOptions {
 
 struct RelativePoseReport {
   bool success = false;
-  std::string failure;       // why, when !success
-  Rigid3d cam1_from_cam0;    // T_0to1; translation has unit norm
+  std::string failure;     // why, when !success
+  Rigid3d cam1_from_cam0;  // T_0to1; translation has unit norm
   // Cheirality inliers of the chosen essential matrix (a subset of the
   // RANSAC inliers), one entry per correspondence.
   std::vector<char> inlier_mask;
   int num_inliers = 0;
-  int num_candidates = 0;    // essential matrices findEssentialMat returned
+  int num_candidates = 0;  // essential matrices findEssentialMat returned
 };
 
 // Relative pose from pixel correspondences (points0[i] <-> points1[i]) of two

@@ -132,8 +132,7 @@ json EvaluateMegaDepthPair(const PairMatches& pm, const Eigen::Matrix3d& K0,
     p["ransac_th"] = th;
     p["success"] = report.success;
     if (report.success) {
-      const double e_r =
-          RotationErrorDeg(report.cam1_from_cam0.rotation, cam1_from_cam0.rotation);
+      const double e_r = RotationErrorDeg(report.cam1_from_cam0.rotation, cam1_from_cam0.rotation);
       const double e_t = TranslationAngleErrorFolded(report.cam1_from_cam0.translation,
                                                      cam1_from_cam0.translation);
       p["rotation_error"] = Finite(e_r);
@@ -161,12 +160,24 @@ json EvaluateMegaDepthPair(const PairMatches& pm, const Eigen::Matrix3d& K0,
 }
 
 const std::vector<std::string>& MegaDepthSummaryKeys() {
-  static const std::vector<std::string> kKeys = {
-      "method",          "estimator",       "ransac_th",          "best_ransac_th",
-      "num_pairs",       "rel_pose_error@5deg", "rel_pose_error@10deg", "rel_pose_error@20deg",
-      "rel_pose_error_mAA", "mepi_prec@1e-4", "mepi_prec@5e-4",    "mepi_prec@1e-3",
-      "mnum_keypoints",  "mnum_matches",    "mransac_inl",        "mransac_inl%",
-      "mrel_pose_error", "time_per_pair_s"};
+  static const std::vector<std::string> kKeys = {"method",
+                                                 "estimator",
+                                                 "ransac_th",
+                                                 "best_ransac_th",
+                                                 "num_pairs",
+                                                 "rel_pose_error@5deg",
+                                                 "rel_pose_error@10deg",
+                                                 "rel_pose_error@20deg",
+                                                 "rel_pose_error_mAA",
+                                                 "mepi_prec@1e-4",
+                                                 "mepi_prec@5e-4",
+                                                 "mepi_prec@1e-3",
+                                                 "mnum_keypoints",
+                                                 "mnum_matches",
+                                                 "mransac_inl",
+                                                 "mransac_inl%",
+                                                 "mrel_pose_error",
+                                                 "time_per_pair_s"};
   return kKeys;
 }
 
@@ -256,8 +267,10 @@ PairMatches MatchImagePair(const Method& method, FeatureCache& cache, const std:
     }
     return pm;
   }
-  const auto f0 = cache.Get(path0, [&] { return LoadImageRGB(path0); }, method);
-  const auto f1 = cache.Get(path1, [&] { return LoadImageRGB(path1); }, method);
+  const auto f0 = cache.Get(
+      path0, [&] { return LoadImageRGB(path0); }, method);
+  const auto f1 = cache.Get(
+      path1, [&] { return LoadImageRGB(path1); }, method);
   Timer timer;
   pm.matches = method.MatchFeatures(f0->features, f1->features);
   pm.match_seconds = timer.ElapsedSeconds();
@@ -294,8 +307,8 @@ MegaDepthEvalResult RunMegaDepthEval(const MegaDepthEvalOptions& options) {
                                              : std::vector<double>{options.ransac_th};
 
   const std::string method_config = MethodConfigString(options.method, mo);
-  std::string config = "megadepth1500|" + method_config + "|estimator=" + options.estimator +
-                       "|th=";
+  std::string config =
+      "megadepth1500|" + method_config + "|estimator=" + options.estimator + "|th=";
   for (double th : thresholds) config += FormatMegaDepthThreshold(th) + ",";
   config += "|pairs=" + HashHex(FormatCalibratedPairs(dataset.pairs));
   for (const CalibratedPair& p : dataset.pairs) config += "|" + p.name0 + "," + p.name1;
@@ -390,23 +403,22 @@ std::string FormatMegaDepthTable(const std::vector<json>& summaries) {
     const char* header;
     const char* format;
   };
-  const std::vector<Column> columns = {
-      {"method", "method", ""},
-      {"estimator", "estimator", ""},
-      {"num_pairs", "pairs", ""},
-      {"rel_pose_error@5deg", "AUC@5", "%.4f"},
-      {"rel_pose_error@10deg", "AUC@10", "%.4f"},
-      {"rel_pose_error@20deg", "AUC@20", "%.4f"},
-      {"rel_pose_error_mAA", "mAA", "%.4f"},
-      {"best_ransac_th", "th", "%g"},
-      {"mepi_prec@1e-4", "P@1e-4", "%.4f"},
-      {"mepi_prec@5e-4", "P@5e-4", "%.4f"},
-      {"mepi_prec@1e-3", "P@1e-3", "%.4f"},
-      {"mnum_keypoints", "kp", "%.1f"},
-      {"mnum_matches", "matches", "%.1f"},
-      {"mransac_inl", "inl", "%.1f"},
-      {"mransac_inl%", "inl%", "%.3f"},
-      {"time_per_pair_s", "s/pair", "%.3f"}};
+  const std::vector<Column> columns = {{"method", "method", ""},
+                                       {"estimator", "estimator", ""},
+                                       {"num_pairs", "pairs", ""},
+                                       {"rel_pose_error@5deg", "AUC@5", "%.4f"},
+                                       {"rel_pose_error@10deg", "AUC@10", "%.4f"},
+                                       {"rel_pose_error@20deg", "AUC@20", "%.4f"},
+                                       {"rel_pose_error_mAA", "mAA", "%.4f"},
+                                       {"best_ransac_th", "th", "%g"},
+                                       {"mepi_prec@1e-4", "P@1e-4", "%.4f"},
+                                       {"mepi_prec@5e-4", "P@5e-4", "%.4f"},
+                                       {"mepi_prec@1e-3", "P@1e-3", "%.4f"},
+                                       {"mnum_keypoints", "kp", "%.1f"},
+                                       {"mnum_matches", "matches", "%.1f"},
+                                       {"mransac_inl", "inl", "%.1f"},
+                                       {"mransac_inl%", "inl%", "%.3f"},
+                                       {"time_per_pair_s", "s/pair", "%.3f"}};
   std::vector<std::vector<std::string>> rows;
   std::vector<std::string> header;
   for (const Column& c : columns) header.push_back(c.header);

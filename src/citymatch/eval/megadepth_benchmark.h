@@ -5,8 +5,8 @@
 #include <string>
 #include <vector>
 
-#include "citymatch/geometry/rigid3d.h"
 #include "citymatch/eval/pair_runner.h"
+#include "citymatch/geometry/rigid3d.h"
 #include "citymatch/matching/method.h"
 
 namespace citymatch {
@@ -18,16 +18,16 @@ namespace citymatch {
 // its long side is `resize`, upscaling small ones too (the 640x480 temple
 // images become 1600x1200), and so does this benchmark.
 struct MegaDepthEvalOptions {
-  std::string data_dir;                      // holds images/ and the pairs file
+  std::string data_dir;                        // holds images/ and the pairs file
   std::string pairs = "pairs_calibrated.txt";  // relative to data_dir unless absolute
   std::string method;
-  std::string out_dir;            // empty: write nothing, no resume
-  double ransac_th = -1.0;        // px; -1: sweep RelativePoseSweepThresholds()
-  int resize = 1600;              // long side (1024 for LoFTR in the reference); 0 keeps size
+  std::string out_dir;               // empty: write nothing, no resume
+  double ransac_th = -1.0;           // px; -1: sweep RelativePoseSweepThresholds()
+  int resize = 1600;                 // long side (1024 for LoFTR in the reference); 0 keeps size
   std::string estimator = "opencv";  // "opencv" (RANSAC) or "magsac"
-  int jobs = 0;                   // <= 0: number of cores
-  bool overwrite = false;         // recompute stored records
-  int max_pairs = 0;              // 0: all
+  int jobs = 0;                      // <= 0: number of cores
+  bool overwrite = false;            // recompute stored records
+  int max_pairs = 0;                 // 0: all
   bool progress = true;
 };
 

@@ -27,8 +27,7 @@ const std::string kTempleRoot = std::string(CITYMATCH_SHARED_DIR) + "/data/templ
 // Written by scripts/fixtures/megadepth_reference.py from glue-factory's
 // evaluation functions run on the matches this binary dumps.
 // (CMake compiles with absolute source paths, so __FILE__ locates it.)
-const std::string kReferenceFixture =
-    JoinPath(DirName(__FILE__), "testdata/temple_reference.json");
+const std::string kReferenceFixture = JoinPath(DirName(__FILE__), "testdata/temple_reference.json");
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
@@ -62,16 +61,15 @@ TEST(MegaDepthEpipolar, IsTheMeanOfBothPointToEpipolarLineDistances) {
   EXPECT_NEAR(SymmetricEpipolarDistance(x0, x1, E), (d0 + d1) / 2, 1e-14);
   // A GT correspondence has zero error.
   const Eigen::Vector3d X(0.2, -0.1, 3.0);
-  EXPECT_NEAR(SymmetricEpipolarDistance(X.hnormalized(), (pose * X).hnormalized(), E), 0.0,
-              1e-14);
+  EXPECT_NEAR(SymmetricEpipolarDistance(X.hnormalized(), (pose * X).hnormalized(), E), 0.0, 1e-14);
 }
 
 TEST(MegaDepthPoseError, TranslationErrorIsFolded) {
   const Eigen::Vector3d t(0.3, -0.2, 1.0);
   EXPECT_NEAR(TranslationAngleErrorFolded(t, t), 0.0, 1e-6);
   EXPECT_NEAR(TranslationAngleErrorFolded(-t, t), 0.0, 1e-6);
-  EXPECT_NEAR(TranslationAngleErrorFolded(Eigen::Vector3d(1, 0, 0), Eigen::Vector3d(0, 1, 0)),
-              90.0, 1e-9);
+  EXPECT_NEAR(TranslationAngleErrorFolded(Eigen::Vector3d(1, 0, 0), Eigen::Vector3d(0, 1, 0)), 90.0,
+              1e-9);
   const double a = 170.0 * M_PI / 180.0;
   EXPECT_NEAR(TranslationAngleErrorFolded(Eigen::Vector3d(std::cos(a), std::sin(a), 0),
                                           Eigen::Vector3d(1, 0, 0)),
@@ -260,8 +258,7 @@ TEST(FormatMegaDepthTable, OneRowPerSummary) {
 const std::vector<PairMatches>& TempleMatches() {
   static const std::vector<PairMatches> kMatches = [] {
     const CalibratedPairsDataset d = LoadCalibratedPairs(kTempleRoot);
-    const std::unique_ptr<Method> method =
-        CreateMethod("sift+flann", MegaDepthMethodOptions(1600));
+    const std::unique_ptr<Method> method = CreateMethod("sift+flann", MegaDepthMethodOptions(1600));
     FeatureCache cache("", "test");
     std::vector<PairMatches> out;
     for (const CalibratedPair& p : d.pairs) {
@@ -326,8 +323,8 @@ TEST(MegaDepthParity, TempleSummaryMatchesGlueFactory) {
   Timer timer;
   for (size_t i = 0; i < all.size(); ++i) {
     const CalibratedPair& p = d.pairs[i];
-    records.push_back(EvaluateMegaDepthPair(all[i], p.K0, p.K1, p.cam1_from_cam0, thresholds,
-                                            "opencv"));
+    records.push_back(
+        EvaluateMegaDepthPair(all[i], p.K0, p.K1, p.cam1_from_cam0, thresholds, "opencv"));
     const json& rp = ref["pairs"][i];
     const json& rec = records.back();
     ASSERT_EQ(rp["name0"], p.name0);
@@ -351,8 +348,8 @@ TEST(MegaDepthParity, TempleSummaryMatchesGlueFactory) {
                   << " vs " << b << " (" << rec["num_matches"] << " matches)\n";
       }
       if (std::isfinite(a) && std::isfinite(b) && std::abs(a - b) > 1e-3) {
-        std::cout << "[parity] line " << p.line << " th " << key << ": error " << a << " vs "
-                  << b << ", inliers " << ours["ransac_inl"] << " (" << rec["num_matches"]
+        std::cout << "[parity] line " << p.line << " th " << key << ": error " << a << " vs " << b
+                  << ", inliers " << ours["ransac_inl"] << " (" << rec["num_matches"]
                   << " matches)\n";
       }
       // Only errors inside the AUC range must agree: on pairs with 5-10
@@ -372,10 +369,10 @@ TEST(MegaDepthParity, TempleSummaryMatchesGlueFactory) {
             << ", equal inlier counts " << same_inliers << "/" << compared
             << ", max |rel_pose_error diff| below 20 deg " << max_pose_diff << " deg, evaluation "
             << seconds << " s\n";
-  for (const char* k : {"rel_pose_error@5deg", "rel_pose_error@10deg", "rel_pose_error@20deg",
-                        "rel_pose_error_mAA", "mepi_prec@1e-4", "mepi_prec@5e-4",
-                        "mepi_prec@1e-3", "mnum_keypoints", "mnum_matches", "mransac_inl",
-                        "mransac_inl%", "best_ransac_th"}) {
+  for (const char* k :
+       {"rel_pose_error@5deg", "rel_pose_error@10deg", "rel_pose_error@20deg", "rel_pose_error_mAA",
+        "mepi_prec@1e-4", "mepi_prec@5e-4", "mepi_prec@1e-3", "mnum_keypoints", "mnum_matches",
+        "mransac_inl", "mransac_inl%", "best_ransac_th"}) {
     std::cout << "[parity] " << k << ": ours " << s[k].get<double>() << " reference "
               << rs[k].get<double>() << "\n";
   }
@@ -394,27 +391,26 @@ TEST(MegaDepthParity, TemplePairOneGroundTruthExplainsSiftMatches) {
   const CalibratedPairsDataset d = LoadCalibratedPairs(kTempleRoot);
   const CalibratedPair& p = d.pairs[0];
   const std::unique_ptr<Method> method = CreateMethod("sift+flann", MegaDepthMethodOptions(0));
-  const PairMatches pm =
-      method->MatchPair(LoadImageRGB(d.ImagePath(p.name0)), LoadImageRGB(d.ImagePath(p.name1)),
-                        nullptr);
+  const PairMatches pm = method->MatchPair(LoadImageRGB(d.ImagePath(p.name0)),
+                                           LoadImageRGB(d.ImagePath(p.name1)), nullptr);
   auto median_px = [&](const Rigid3d& pose) {
-    const Eigen::Matrix3d F =
-        p.K1.inverse().transpose() * EssentialFromPose(pose) * p.K0.inverse();
+    const Eigen::Matrix3d F = p.K1.inverse().transpose() * EssentialFromPose(pose) * p.K0.inverse();
     std::vector<double> e;
     for (const Match& m : pm.matches) {
       const Eigen::Vector3d x0 = pm.keypoints0[m.i0].homogeneous();
       const Eigen::Vector3d x1 = pm.keypoints1[m.i1].homogeneous();
       const Eigen::Vector3d l1 = F * x0, l0 = F.transpose() * x1;
       e.push_back((std::abs(x1.dot(l1)) / l1.head<2>().norm() +
-                   std::abs(x0.dot(l0)) / l0.head<2>().norm()) / 2);
+                   std::abs(x0.dot(l0)) / l0.head<2>().norm()) /
+                  2);
     }
     return Median(e);
   };
   ASSERT_GT(pm.matches.size(), 100u);
   const double gt = median_px(p.cam1_from_cam0);
   const double inverse = median_px(p.cam1_from_cam0.Inverse());
-  std::cout << "[pair 1] " << pm.matches.size() << " matches, median " << gt
-            << " px (inverse pose " << inverse << " px)\n";
+  std::cout << "[pair 1] " << pm.matches.size() << " matches, median " << gt << " px (inverse pose "
+            << inverse << " px)\n";
   EXPECT_LT(gt, 0.5);
   EXPECT_GT(inverse, 2.0);
 }
