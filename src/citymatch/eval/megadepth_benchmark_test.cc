@@ -269,12 +269,17 @@ const std::vector<PairMatches>& TempleMatches() {
   return kMatches;
 }
 
-// Dumps the temple matches for scripts/fixtures/megadepth_reference.py:
+// Dumps the temple matches for scripts/fixtures/megadepth_reference.py to
+// $CITYMATCH_MEGADEPTH_DUMP (or a temporary file) and checks the dump reads
+// back with the pairs and match counts the committed reference saw:
 // CITYMATCH_MEGADEPTH_DUMP=/tmp/temple_matches.json ./citymatch_tests
 //   --gtest_filter=MegaDepthParity.DumpTempleMatches
 TEST(MegaDepthParity, DumpTempleMatches) {
-  const char* path = std::getenv("CITYMATCH_MEGADEPTH_DUMP");
-  if (path == nullptr) GTEST_SKIP() << "set CITYMATCH_MEGADEPTH_DUMP to write the dump";
+  const char* env = std::getenv("CITYMATCH_MEGADEPTH_DUMP");
+  const std::string path_str =
+      env ? std::string(env)
+          : (std::filesystem::temp_directory_path() / "citymatch_temple_dump.json").string();
+  const char* path = path_str.c_str();
   const CalibratedPairsDataset d = LoadCalibratedPairs(kTempleRoot);
   const std::vector<PairMatches>& all = TempleMatches();
   json out;
@@ -308,7 +313,14 @@ TEST(MegaDepthParity, DumpTempleMatches) {
   }
   out["pairs"] = pairs;
   WriteFileAtomic(path, out.dump() + "\n");
-  std::cout << "wrote " << path << "\n";
+  const json back = json::parse(ReadFile(path));
+  const json ref = json::parse(ReadFile(kReferenceFixture));
+  ASSERT_EQ(back["pairs"].size(), ref["pairs"].size());
+  for (size_t i = 0; i < back["pairs"].size(); ++i) {
+    EXPECT_EQ(back["pairs"][i]["matches"].size(),
+              ref["pairs"][i]["num_matches"].get<size_t>())
+        << i;
+  }
 }
 
 TEST(MegaDepthParity, TempleSummaryMatchesGlueFactory) {
