@@ -15,6 +15,8 @@
 #include "citymatch/core/version.h"
 #include "citymatch/datasets/synthetic.h"
 #include "citymatch/eval/compare.h"
+#include "citymatch/eval/hpatches_benchmark.h"
+#include "citymatch/eval/megadepth_benchmark.h"
 #include "citymatch/eval/tum_benchmark.h"
 #include "citymatch/image/image.h"
 #include "citymatch/viz/error_curves.h"
@@ -101,6 +103,28 @@ int RunEvalTum(TumEvalOptions o, const std::string& out, int viz) {
             << JoinPath(o.out_dir, "pairs.jsonl") << " and " << curve;
   if (viz > 0) std::cout << " (match pictures in " << JoinPath(o.out_dir, "viz") << ")";
   std::cout << "\n";
+  return 0;
+}
+
+template <typename Result>
+void FinishEval(const Result& r, const std::string& out_dir, const std::string& table) {
+  const std::string curve = JoinPath(out_dir, "error_curve.png");
+  WriteErrorCurvePng(r.summary, r.pairs, curve);
+  std::cout << table << "wrote " << JoinPath(out_dir, "summary.json") << ", "
+            << JoinPath(out_dir, "pairs.jsonl") << " and " << curve << "\n";
+}
+
+int RunEvalHPatches(HPatchesEvalOptions o, const std::string& out) {
+  o.out_dir = out.empty() ? JoinPath("results", "hpatches_" + SafeName(o.method)) : out;
+  const HPatchesEvalResult r = RunHPatchesEval(o);
+  FinishEval(r, o.out_dir, FormatHPatchesTable({r.summary}));
+  return 0;
+}
+
+int RunEvalMegaDepth(MegaDepthEvalOptions o, const std::string& out) {
+  o.out_dir = out.empty() ? JoinPath("results", "megadepth1500_" + SafeName(o.method)) : out;
+  const MegaDepthEvalResult r = RunMegaDepthEval(o);
+  FinishEval(r, o.out_dir, FormatMegaDepthTable({r.summary}));
   return 0;
 }
 
@@ -211,6 +235,48 @@ int RunCli(int argc, char** argv) {
   int tum_viz = 0;
   eval_tum->add_option("--viz", tum_viz, "write match pictures of the first N pairs to OUT/viz");
 
+  HPatchesEvalOptions hp;
+  std::string hp_out;
+  CLI::App* eval_hp = eval->add_subcommand(
+      "hpatches", "HPatches homographies with the glue-factory protocol (PROTOCOLS.md)");
+  eval_hp->add_option("--data", hp.data_dir, "folder holding hpatches-sequences-release/ (or it)")
+      ->required();
+  eval_hp->add_option("--method", hp.method, "method name (see `citymatch methods`)")->required();
+  eval_hp->add_option("--subset", hp.subset, "i (illumination) or v (viewpoint); default both")
+      ->check(CLI::IsMember({"", "i", "v"}));
+  eval_hp->add_option("--out", hp_out, "output folder (default results/hpatches_<method>)");
+  eval_hp->add_option("--ransac-th", hp.ransac_th,
+                      "RANSAC threshold in px; -1 sweeps 0.5..3 px and reports the best")
+      ->capture_default_str();
+  eval_hp->add_option("--estimator", hp.estimator, "opencv (RANSAC, reference) or magsac")
+      ->check(CLI::IsMember({"opencv", "magsac"}))
+      ->capture_default_str();
+  eval_hp->add_option("--jobs", hp.jobs, "pairs evaluated in parallel (default: all cores)");
+  eval_hp->add_flag("--overwrite", hp.overwrite, "recompute pairs already stored in --out");
+
+  MegaDepthEvalOptions md;
+  std::string md_out;
+  CLI::App* eval_md = eval->add_subcommand(
+      "megadepth1500",
+      "calibrated image pairs (MegaDepth-1500 layout) with the glue-factory protocol");
+  eval_md->add_option("--data", md.data_dir, "folder holding pairs_calibrated.txt and images/")
+      ->required();
+  eval_md->add_option("--pairs", md.pairs, "pairs file, relative to --data unless absolute")
+      ->capture_default_str();
+  eval_md->add_option("--method", md.method, "method name (see `citymatch methods`)")->required();
+  eval_md->add_option("--out", md_out, "output folder (default results/megadepth1500_<method>)");
+  eval_md->add_option("--ransac-th", md.ransac_th,
+                      "RANSAC threshold in px; -1 sweeps 0.5..3 px and reports the best")
+      ->capture_default_str();
+  eval_md->add_option("--resize", md.resize, "long side in px (0: original size)")
+      ->capture_default_str();
+  eval_md->add_option("--max-pairs", md.max_pairs, "evaluate only the first N pairs (0: all)");
+  eval_md->add_option("--estimator", md.estimator, "opencv (RANSAC, reference) or magsac")
+      ->check(CLI::IsMember({"opencv", "magsac"}))
+      ->capture_default_str();
+  eval_md->add_option("--jobs", md.jobs, "pairs evaluated in parallel (default: all cores)");
+  eval_md->add_flag("--overwrite", md.overwrite, "recompute pairs already stored in --out");
+
   // methods
   CLI::App* methods = app.add_subcommand("methods", "list every method and whether it can run here");
 
@@ -264,6 +330,8 @@ int RunCli(int argc, char** argv) {
   if (quiet) SetLogLevel(LogLevel::kWarning);
 
   if (eval_tum->parsed()) return RunEvalTum(tum, tum_out, tum_viz);
+  if (eval_hp->parsed()) return RunEvalHPatches(hp, hp_out);
+  if (eval_md->parsed()) return RunEvalMegaDepth(md, md_out);
   if (compare->parsed()) return RunCompare(compare_dirs, compare_format, compare_out, compare_plot);
   if (methods->parsed()) return RunMethods();
   if (synth->parsed()) {
