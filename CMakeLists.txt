@@ -16,10 +16,12 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 QUIET)
 find_package(Threads REQUIRED)
+# LibTorch (Debian libtorch-dev) for the learned extractors and matchers.
+find_package(Torch REQUIRED)
 
 # Layers are globbed so a new source file needs no CMake edit; tests are the
 # *_test.cc files beside the code.
-set(CITYMATCH_LAYERS core geometry image citygml features matching estimation datasets eval viz)
+set(CITYMATCH_LAYERS core geometry image citygml nn features matching estimation datasets eval viz localization)
 set(CITYMATCH_SOURCES)
 set(CITYMATCH_TEST_SOURCES)
 foreach(layer ${CITYMATCH_LAYERS})
@@ -39,7 +41,7 @@ configure_file(${CMAKE_SOURCE_DIR}/src/citymatch/core/version.h.in
 add_library(citymatch_lib STATIC ${CITYMATCH_SOURCES})
 set_target_properties(citymatch_lib PROPERTIES OUTPUT_NAME citymatch)
 target_include_directories(citymatch_lib PUBLIC ${CMAKE_SOURCE_DIR}/src ${CMAKE_BINARY_DIR}/generated)
-target_link_libraries(citymatch_lib PUBLIC ${OpenCV_LIBS} Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads)
+target_link_libraries(citymatch_lib PUBLIC ${OpenCV_LIBS} Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads ${TORCH_LIBRARIES})
 target_compile_options(citymatch_lib PRIVATE -Wall -Wextra)
 target_compile_definitions(citymatch_lib PUBLIC CITYMATCH_SHARED_DIR="${CMAKE_SOURCE_DIR}/../shared")
 

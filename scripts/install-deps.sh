@@ -7,6 +7,8 @@ packages=(
   build-essential cmake pkg-config
   libopencv-dev libeigen3-dev nlohmann-json3-dev libcli11-dev
   libgtest-dev libgmock-dev libbenchmark-dev
+  libtorch-dev libopenblas0-pthread
+  libcitygml-dev libproj-dev proj-data
 )
 
 if [ "$(id -u)" -eq 0 ]; then
