@@ -18,6 +18,10 @@ find_package(CLI11 QUIET)
 find_package(Threads REQUIRED)
 # LibTorch (Debian libtorch-dev) for the learned extractors and matchers.
 find_package(Torch REQUIRED)
+# CityGML reading (libcitygml) and coordinate transformations (PROJ).
+find_package(citygml REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(PROJ REQUIRED IMPORTED_TARGET proj)
 
 # Layers are globbed so a new source file needs no CMake edit; tests are the
 # *_test.cc files beside the code.
@@ -41,7 +45,8 @@ configure_file(${CMAKE_SOURCE_DIR}/src/citymatch/core/version.h.in
 add_library(citymatch_lib STATIC ${CITYMATCH_SOURCES})
 set_target_properties(citymatch_lib PROPERTIES OUTPUT_NAME citymatch)
 target_include_directories(citymatch_lib PUBLIC ${CMAKE_SOURCE_DIR}/src ${CMAKE_BINARY_DIR}/generated)
-target_link_libraries(citymatch_lib PUBLIC ${OpenCV_LIBS} Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads ${TORCH_LIBRARIES})
+target_link_libraries(citymatch_lib PUBLIC ${OpenCV_LIBS} Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads ${TORCH_LIBRARIES}
+  citygml::citygml PkgConfig::PROJ)
 target_compile_options(citymatch_lib PRIVATE -Wall -Wextra)
 target_compile_definitions(citymatch_lib PUBLIC CITYMATCH_SHARED_DIR="${CMAKE_SOURCE_DIR}/../shared")
 
