@@ -79,6 +79,8 @@ TEST(FormatTumTable, OneRowPerSummary) {
 // End to end on the procedural street (exact GT): the oracle must give
 // perfect metrics, and the runner's resume and parallelism must not change
 // any result.
+#include <unistd.h>
+
 #include <filesystem>
 
 #include "citymatch/core/file_util.h"
@@ -91,7 +93,9 @@ namespace fs = std::filesystem;
 
 const std::string& ProceduralData() {
   static const std::string dir = [] {
-    const fs::path p = fs::temp_directory_path() / "citymatch_tum_benchmark_test_street";
+    // ctest runs tests as parallel processes: one folder per process.
+    const fs::path p = fs::temp_directory_path() /
+                       ("citymatch_tum_benchmark_test_street_" + std::to_string(::getpid()));
     fs::remove_all(p);
     SynthProceduralOptions o;
     o.out_dir = p.string();
