@@ -20,7 +20,9 @@ std::string FormatDuration(double seconds) {
 
 Progress::Progress(std::string label, int total, std::FILE* stream)
     : label_(std::move(label)), total_(total), stream_(stream),
-      is_tty_(::isatty(::fileno(stream)) != 0) {}
+      // A terminal on both streams: redraw in place; otherwise (a log, a
+      // pipe) a line per 10 %.
+      is_tty_(::isatty(::fileno(stream)) != 0 && ::isatty(::fileno(stdout)) != 0) {}
 
 void Progress::Update(int done) {
   if (total_ <= 0) return;
