@@ -266,35 +266,8 @@ HPatchesEvalResult RunHPatchesEval(const HPatchesEvalOptions& options) {
                      method_config);
   auto evaluate = [&](int i) -> json {
     const HPatchesPair& pair = pairs[i];
-    PairMatches pm;
-    int width0 = 0, height0 = 0;
-    if (method->sparse()) {
-      auto f0 = cache.Get(
-          pair.image0_path, [&] { return LoadImageRGB(pair.image0_path); }, *method);
-      auto f1 = cache.Get(
-          pair.image1_path, [&] { return LoadImageRGB(pair.image1_path); }, *method);
-      Timer t;
-      pm.matches = method->MatchFeatures(f0->features, f1->features);
-      pm.match_seconds = t.ElapsedSeconds();
-      pm.extract_seconds = f0->extract_seconds + f1->extract_seconds;
-      pm.keypoints0 = f0->features.keypoints;
-      pm.keypoints1 = f1->features.keypoints;
-      pm.scale0_x = f0->features.scale_x;
-      pm.scale0_y = f0->features.scale_y;
-      pm.scale1_x = f1->features.scale_x;
-      pm.scale1_y = f1->features.scale_y;
-      width0 = f0->features.image_width;
-      height0 = f0->features.image_height;
-    } else {
-      const cv::Mat rgb0 = LoadImageRGB(pair.image0_path);
-      const cv::Mat rgb1 = LoadImageRGB(pair.image1_path);
-      Timer t;
-      pm = method->MatchPair(rgb0, rgb1, nullptr);
-      if (pm.match_seconds == 0.0 && pm.extract_seconds == 0.0)
-        pm.match_seconds = t.ElapsedSeconds();
-      width0 = rgb0.cols;
-      height0 = rgb0.rows;
-    }
+    const PairMatches pm = MatchImagePair(*method, cache, pair.image0_path, pair.image1_path);
+    const int width0 = pm.width0, height0 = pm.height0;
     json rec;
     rec["index"] = i;
     rec["name"] = pair.name();

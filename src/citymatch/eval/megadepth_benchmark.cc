@@ -256,34 +256,6 @@ MethodOptions MegaDepthMethodOptions(int resize) {
   return mo;
 }
 
-PairMatches MatchImagePair(const Method& method, FeatureCache& cache, const std::string& path0,
-                           const std::string& path1) {
-  PairMatches pm;
-  if (!method.sparse()) {
-    Timer timer;
-    pm = method.MatchPair(LoadImageRGB(path0), LoadImageRGB(path1), nullptr);
-    if (pm.match_seconds == 0.0 && pm.extract_seconds == 0.0) {
-      pm.match_seconds = timer.ElapsedSeconds();
-    }
-    return pm;
-  }
-  const auto f0 = cache.Get(
-      path0, [&] { return LoadImageRGB(path0); }, method);
-  const auto f1 = cache.Get(
-      path1, [&] { return LoadImageRGB(path1); }, method);
-  Timer timer;
-  pm.matches = method.MatchFeatures(f0->features, f1->features);
-  pm.match_seconds = timer.ElapsedSeconds();
-  pm.extract_seconds = f0->extract_seconds + f1->extract_seconds;
-  pm.keypoints0 = f0->features.keypoints;
-  pm.keypoints1 = f1->features.keypoints;
-  pm.scale0_x = f0->features.scale_x;
-  pm.scale0_y = f0->features.scale_y;
-  pm.scale1_x = f1->features.scale_x;
-  pm.scale1_y = f1->features.scale_y;
-  return pm;
-}
-
 MegaDepthEvalResult RunMegaDepthEval(const MegaDepthEvalOptions& options) {
   CheckRelativePoseEstimator(options.estimator);
   if (!(options.ransac_th > 0) && options.ransac_th != -1) {

@@ -77,11 +77,6 @@ nlohmann::json EvaluateMegaDepthPair(const PairMatches& pm, const Eigen::Matrix3
 nlohmann::json SummarizeMegaDepth(const std::vector<nlohmann::json>& records,
                                   const std::vector<double>& thresholds);
 
-// The correspondences of one pair as the benchmark computes them: sparse
-// methods extract through `cache` (images recur across pairs) and match per
-// pair; dense methods match the decoded images. Thread-safe.
-PairMatches MatchImagePair(const Method& method, FeatureCache& cache, const std::string& path0,
-                           const std::string& path1);
 
 // The MethodOptions of the benchmark: long side `resize`, 2048 keypoints,
 // no black/white mask.

@@ -9,6 +9,7 @@
 #include "citymatch/core/log.h"
 #include "citymatch/core/progress.h"
 #include "citymatch/core/timer.h"
+#include "citymatch/image/image.h"
 
 namespace citymatch {
 
@@ -277,6 +278,42 @@ std::shared_ptr<const FeatureCache::Entry> FeatureCache::Get(
     entries_.erase(image_path);
   }
   return future.get();
+}
+
+PairMatches MatchImagePair(const Method& method, FeatureCache& cache, const std::string& path0,
+                           const std::string& path1, const PairGroundTruth* gt) {
+  PairMatches pm;
+  if (!method.sparse()) {
+    const cv::Mat rgb0 = LoadImageRGB(path0);
+    const cv::Mat rgb1 = LoadImageRGB(path1);
+    Timer timer;
+    pm = method.MatchPair(rgb0, rgb1, gt);
+    if (pm.match_seconds == 0.0 && pm.extract_seconds == 0.0) {
+      pm.match_seconds = timer.ElapsedSeconds();
+    }
+    pm.width0 = rgb0.cols;
+    pm.height0 = rgb0.rows;
+    pm.width1 = rgb1.cols;
+    pm.height1 = rgb1.rows;
+    return pm;
+  }
+  const auto f0 = cache.Get(path0, [&] { return LoadImageRGB(path0); }, method);
+  const auto f1 = cache.Get(path1, [&] { return LoadImageRGB(path1); }, method);
+  Timer timer;
+  pm.matches = method.MatchFeatures(f0->features, f1->features);
+  pm.match_seconds = timer.ElapsedSeconds();
+  pm.extract_seconds = f0->extract_seconds + f1->extract_seconds;
+  pm.keypoints0 = f0->features.keypoints;
+  pm.keypoints1 = f1->features.keypoints;
+  pm.scale0_x = f0->features.scale_x;
+  pm.scale0_y = f0->features.scale_y;
+  pm.scale1_x = f1->features.scale_x;
+  pm.scale1_y = f1->features.scale_y;
+  pm.width0 = f0->features.image_width;
+  pm.height0 = f0->features.image_height;
+  pm.width1 = f1->features.image_width;
+  pm.height1 = f1->features.image_height;
+  return pm;
 }
 
 }  // namespace citymatch

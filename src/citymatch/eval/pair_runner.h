@@ -69,6 +69,13 @@ class FeatureCache {
   std::atomic<int> extractions_{0};
 };
 
+// The correspondences of one pair as the benchmarks compute them: sparse
+// methods extract through `cache` (images recur across pairs) and match per
+// pair; dense methods match the decoded images (`gt` is passed on to those
+// defined from ground truth). The image sizes are set. Thread-safe.
+PairMatches MatchImagePair(const Method& method, FeatureCache& cache, const std::string& path0,
+                           const std::string& path1, const PairGroundTruth* gt = nullptr);
+
 // Binary (de)serialisation of features with a trailing checksum; Decode
 // returns false for anything malformed.
 std::string EncodeFeatures(const Features& f, double extract_seconds);

@@ -196,8 +196,6 @@ TumEvalResult RunTumEval(const TumEvalOptions& options) {
   // Textures are shared by many pairs: their features are extracted once
   // (and kept on disk across runs when a cache folder is set).
   FeatureCache cache(options.cache_dir, method_config);
-  std::mutex image_mutex;
-  std::map<std::string, cv::Mat> texture_images;  // decoded textures (oracle)
 
   auto evaluate = [&](int pi) -> json {
     const TumPair& pair = dataset.pairs[pi];
@@ -206,50 +204,24 @@ TumEvalResult RunTumEval(const TumEvalOptions& options) {
     const TexturedFace& face = dataset.FaceFor(pair);
     const TextureMapping& mapping = mappings.at(face.name);
 
-    PairMatches pm;
-    int texture_w = 0, texture_h = 0, camera_w = 0, camera_h = 0;
-    if (method->sparse()) {
-      const auto f0 = cache.Get(facade_path, [&] { return LoadImageRGB(facade_path); }, *method);
-      const auto f1 = cache.Get(camera_path, [&] { return LoadImageRGB(camera_path); }, *method);
-      Timer t;
-      pm.matches = method->MatchFeatures(f0->features, f1->features);
-      pm.match_seconds = t.ElapsedSeconds();
-      pm.extract_seconds = f0->extract_seconds + f1->extract_seconds;
-      pm.keypoints0 = f0->features.keypoints;
-      pm.keypoints1 = f1->features.keypoints;
-      texture_w = f0->features.image_width;
-      texture_h = f0->features.image_height;
-      camera_w = f1->features.image_width;
-      camera_h = f1->features.image_height;
-    } else {
-      cv::Mat texture;
-      {
-        std::lock_guard<std::mutex> lock(image_mutex);
-        auto it = texture_images.find(facade_path);
-        if (it == texture_images.end()) {
-          it = texture_images.emplace(facade_path, LoadImageRGB(facade_path)).first;
-        }
-        texture = it->second;
-      }
-      const cv::Mat camera_image = LoadImageRGB(camera_path);
-      texture_w = texture.cols;
-      texture_h = texture.rows;
-      camera_w = camera_image.cols;
-      camera_h = camera_image.rows;
-      PairGroundTruth gt;
+    PairGroundTruth gt;
+    if (method->needs_ground_truth()) {
+      // Only the sizes are needed before matching: the oracle's ground truth
+      // is the texture mapping and the GT pose.
+      const cv::Size texture_size = ImageSizeOf(facade_path);
+      const cv::Size camera_size = ImageSizeOf(camera_path);
       gt.face = &face;
-      gt.texture_width = texture_w;
-      gt.texture_height = texture_h;
+      gt.texture_width = texture_size.width;
+      gt.texture_height = texture_size.height;
       gt.camera.K = pair.K;
-      gt.camera.width = camera_w;
-      gt.camera.height = camera_h;
+      gt.camera.width = camera_size.width;
+      gt.camera.height = camera_size.height;
       gt.cam_from_world = pair.cam_from_world;
-      Timer t;
-      pm = method->MatchPair(texture, camera_image, &gt);
-      if (pm.match_seconds == 0.0 && pm.extract_seconds == 0.0) {
-        pm.match_seconds = t.ElapsedSeconds();
-      }
     }
+    const PairMatches pm = MatchImagePair(*method, cache, facade_path, camera_path,
+                                          method->needs_ground_truth() ? &gt : nullptr);
+    const int texture_w = pm.width0, texture_h = pm.height0;
+    const int camera_w = pm.width1, camera_h = pm.height1;
     Camera camera;
     camera.K = pair.K;
     camera.width = camera_w;

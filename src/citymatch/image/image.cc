@@ -30,6 +30,8 @@ cv::Mat LoadImageRGB(const std::string& path) {
   return rgb;
 }
 
+cv::Size ImageSizeOf(const std::string& path) { return LoadImageRGB(path).size(); }
+
 void WriteImageRGB(const std::string& path, const cv::Mat& rgb) {
   if (rgb.empty() || rgb.depth() != CV_8U || (rgb.channels() != 3 && rgb.channels() != 1)) {
     ThrowError(path + ": WriteImageRGB expects a non-empty 8-bit RGB or gray image");

@@ -9,6 +9,8 @@ namespace citymatch {
 // Loads an image as 8-bit RGB (3 channels, RGB order as glue-factory).
 // Throws Error naming the file when it is missing or cannot be decoded.
 cv::Mat LoadImageRGB(const std::string& path);
+// Width and height of an image file (decodes it; Error as LoadImageRGB).
+cv::Size ImageSizeOf(const std::string& path);
 // Writes an 8-bit RGB image atomically (format from the extension).
 void WriteImageRGB(const std::string& path, const cv::Mat& rgb);
 

@@ -37,6 +37,8 @@ struct PairMatches {
   std::vector<Eigen::Vector2d> keypoints1;
   // Resize scales (new / original) the method applied to each image.
   double scale0_x = 1.0, scale0_y = 1.0, scale1_x = 1.0, scale1_y = 1.0;
+  // Original image sizes (set by the benchmarks' MatchImagePair).
+  int width0 = 0, height0 = 0, width1 = 0, height1 = 0;
   Matches matches;
   double extract_seconds = 0.0;
   double match_seconds = 0.0;
