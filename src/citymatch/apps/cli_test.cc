@@ -46,7 +46,8 @@ TEST(Cli, VersionAndHelpOnEverySubcommand) {
   const RunResult v = RunCitymatch("--version");
   EXPECT_EQ(v.exit_code, 0);
   EXPECT_NE(v.output.find("citymatch 0."), std::string::npos) << v.output;
-  for (const char* sub : {"", "eval", "eval tum", "methods", "synth", "demo"}) {
+  for (const char* sub : {"", "eval", "eval tum", "eval hpatches", "eval megadepth1500", "compare",
+                          "methods", "synth", "demo"}) {
     const RunResult h = RunCitymatch(std::string(sub) + " --help");
     EXPECT_EQ(h.exit_code, 0) << sub;
     EXPECT_NE(h.output.find("Usage"), std::string::npos) << sub << ": " << h.output;
@@ -104,6 +105,38 @@ TEST(Cli, SynthNeedsExactlyOneSource) {
   const RunResult r = RunCitymatch("synth --out " + TempDir("synth_args"));
   EXPECT_NE(r.exit_code, 0);
   EXPECT_NE(r.output.find("--from"), std::string::npos) << r.output;
+}
+
+}  // namespace
+}  // namespace citymatch
+
+namespace citymatch {
+namespace {
+
+TEST(Cli, EvalHPatchesWithPicturesThenCompare) {
+  const std::string out = TempDir("hp_orb");
+  RunResult r = RunCitymatch("eval hpatches --data " + kShared + "/data/hpatches --method orb+nn --out " +
+                             out + " --viz 2 --jobs 2");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  for (const char* f : {"summary.json", "pairs.jsonl", "error_curve.png", "viz/pair_0000.png",
+                        "viz/pair_0001.png"}) {
+    EXPECT_TRUE(fs::exists(out + "/" + f)) << f;
+  }
+  EXPECT_FALSE(fs::exists(out + "/viz/pair_0002.png"));
+  const std::string table = TempDir("hp_cmp") + "/table.csv";
+  r = RunCitymatch("compare " + out + " --format csv --out " + table);
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const std::string csv = ReadFile(table);
+  EXPECT_NE(csv.find("orb+nn"), std::string::npos);
+  EXPECT_NE(csv.find("H_error_ransac@1px"), std::string::npos);
+  EXPECT_TRUE(fs::exists(table.substr(0, table.size() - 4) + ".png"));
+}
+
+TEST(Cli, CompareMissingSummaryNamesTheFile) {
+  const std::string dir = TempDir("cmp_missing");
+  const RunResult r = RunCitymatch("compare " + dir);
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.output.find(dir), std::string::npos) << r.output;
 }
 
 }  // namespace

@@ -114,17 +114,46 @@ void FinishEval(const Result& r, const std::string& out_dir, const std::string& 
             << JoinPath(out_dir, "pairs.jsonl") << " and " << curve << "\n";
 }
 
-int RunEvalHPatches(HPatchesEvalOptions o, const std::string& out) {
+// The threshold a summary's numbers belong to (the best one after a sweep).
+double ReportedThreshold(const nlohmann::json& summary) {
+  if (summary.contains("best_ransac_th") && summary["best_ransac_th"].is_number()) {
+    return summary["best_ransac_th"].get<double>();
+  }
+  return summary["ransac_th"].get<double>();
+}
+
+void DrawPictures(const std::vector<PairPicture>& pictures, const std::string& out_dir) {
+  for (size_t i = 0; i < pictures.size(); ++i) {
+    const PairPicture& p = pictures[i];
+    DrawMatchesOptions options;
+    options.title = p.title;
+    options.metric = p.metric;
+    const cv::Mat picture =
+        DrawMatches(LoadImageRGB(p.image0), LoadImageRGB(p.image1), p.matches.keypoints0,
+                    p.matches.keypoints1, p.matches.matches, p.inlier, options);
+    char name[64];
+    std::snprintf(name, sizeof(name), "pair_%04zu.png", i);
+    WritePngRGB(JoinPath(JoinPath(out_dir, "viz"), name), picture);
+  }
+  if (!pictures.empty()) {
+    std::cout << "wrote " << pictures.size() << " match pictures to " << JoinPath(out_dir, "viz")
+              << "\n";
+  }
+}
+
+int RunEvalHPatches(HPatchesEvalOptions o, const std::string& out, int viz) {
   o.out_dir = out.empty() ? JoinPath("results", "hpatches_" + SafeName(o.method)) : out;
   const HPatchesEvalResult r = RunHPatchesEval(o);
   FinishEval(r, o.out_dir, FormatHPatchesTable({r.summary}));
+  if (viz > 0) DrawPictures(HPatchesPairPictures(o, viz, ReportedThreshold(r.summary)), o.out_dir);
   return 0;
 }
 
-int RunEvalMegaDepth(MegaDepthEvalOptions o, const std::string& out) {
+int RunEvalMegaDepth(MegaDepthEvalOptions o, const std::string& out, int viz) {
   o.out_dir = out.empty() ? JoinPath("results", "megadepth1500_" + SafeName(o.method)) : out;
   const MegaDepthEvalResult r = RunMegaDepthEval(o);
   FinishEval(r, o.out_dir, FormatMegaDepthTable({r.summary}));
+  if (viz > 0) DrawPictures(MegaDepthPairPictures(o, viz, ReportedThreshold(r.summary)), o.out_dir);
   return 0;
 }
 
@@ -253,6 +282,8 @@ int RunCli(int argc, char** argv) {
       ->capture_default_str();
   eval_hp->add_option("--jobs", hp.jobs, "pairs evaluated in parallel (default: all cores)");
   eval_hp->add_flag("--overwrite", hp.overwrite, "recompute pairs already stored in --out");
+  int hp_viz = 0;
+  eval_hp->add_option("--viz", hp_viz, "write match pictures of the first N pairs to OUT/viz");
 
   MegaDepthEvalOptions md;
   std::string md_out;
@@ -276,6 +307,8 @@ int RunCli(int argc, char** argv) {
       ->capture_default_str();
   eval_md->add_option("--jobs", md.jobs, "pairs evaluated in parallel (default: all cores)");
   eval_md->add_flag("--overwrite", md.overwrite, "recompute pairs already stored in --out");
+  int md_viz = 0;
+  eval_md->add_option("--viz", md_viz, "write match pictures of the first N pairs to OUT/viz");
 
   // methods
   CLI::App* methods = app.add_subcommand("methods", "list every method and whether it can run here");
@@ -330,8 +363,8 @@ int RunCli(int argc, char** argv) {
   if (quiet) SetLogLevel(LogLevel::kWarning);
 
   if (eval_tum->parsed()) return RunEvalTum(tum, tum_out, tum_viz);
-  if (eval_hp->parsed()) return RunEvalHPatches(hp, hp_out);
-  if (eval_md->parsed()) return RunEvalMegaDepth(md, md_out);
+  if (eval_hp->parsed()) return RunEvalHPatches(hp, hp_out, hp_viz);
+  if (eval_md->parsed()) return RunEvalMegaDepth(md, md_out, md_viz);
   if (compare->parsed()) return RunCompare(compare_dirs, compare_format, compare_out, compare_plot);
   if (methods->parsed()) return RunMethods();
   if (synth->parsed()) {

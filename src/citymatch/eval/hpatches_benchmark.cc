@@ -218,6 +218,62 @@ json SummarizeHPatches(const std::vector<json>& records, const std::vector<doubl
   return s;
 }
 
+namespace {
+
+MethodOptions HPatchesMethodOptions(const HPatchesEvalOptions& options) {
+  MethodOptions method_options;
+  method_options.resize = options.resize;
+  method_options.resize_side = ResizeSide::kShort;
+  method_options.max_keypoints = options.max_keypoints;
+  method_options.black_white_mask = false;
+  return method_options;
+}
+
+}  // namespace
+
+std::vector<PairPicture> HPatchesPairPictures(const HPatchesEvalOptions& options, int n,
+                                              double th) {
+  const std::vector<HPatchesPair> pairs = ListHPatchesPairs(options.data_dir, options.subset);
+  const MethodOptions method_options = HPatchesMethodOptions(options);
+  const std::unique_ptr<Method> method = CreateMethod(options.method, method_options);
+  FeatureCache cache(options.out_dir.empty() ? "" : JoinPath(options.out_dir, "features"),
+                     MethodConfigString(options.method, method_options));
+  std::vector<PairPicture> out;
+  for (int i = 0; i < std::min<int>(n, pairs.size()); ++i) {
+    const HPatchesPair& pair = pairs[i];
+    PairPicture pic;
+    pic.image0 = pair.image0_path;
+    pic.image1 = pair.image1_path;
+    pic.matches = MatchImagePair(*method, cache, pair.image0_path, pair.image1_path);
+    const PairMatches& pm = pic.matches;
+    // The estimate sees the matches in image-0 keypoint order, as in the
+    // evaluation, so the inliers are those of the reported estimate.
+    std::vector<size_t> order(pm.matches.size());
+    for (size_t k = 0; k < order.size(); ++k) order[k] = k;
+    std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) {
+      return pm.matches[a].i0 < pm.matches[b].i0;
+    });
+    std::vector<Eigen::Vector2d> pts0, pts1;
+    for (size_t k : order) {
+      const Match& m = pm.matches[k];
+      pts0.push_back(ToResizedResolution(pm.keypoints0[m.i0], pm.scale0_x, pm.scale0_y));
+      pts1.push_back(ToResizedResolution(pm.keypoints1[m.i1], pm.scale1_x, pm.scale1_y));
+    }
+    HomographyOptions ho;
+    ho.estimator = options.estimator;
+    ho.ransac_threshold = th;
+    const HomographyReport r = EstimateHomographyRobust(pts0, pts1, ho);
+    pic.inlier.assign(pm.matches.size(), false);
+    for (size_t k = 0; k < order.size() && k < r.inlier_mask.size(); ++k) {
+      pic.inlier[order[k]] = r.inlier_mask[k] != 0;
+    }
+    pic.title = options.method + "  " + pair.name();
+    pic.metric = "green: RANSAC inliers at " + FormatThreshold(th) + " px";
+    out.push_back(std::move(pic));
+  }
+  return out;
+}
+
 HPatchesEvalResult RunHPatchesEval(const HPatchesEvalOptions& options) {
   if (!(options.ransac_th > 0) && options.ransac_th != -1) {
     ThrowError("--ransac-th must be > 0, or -1 for the sweep; got " +
@@ -228,11 +284,7 @@ HPatchesEvalResult RunHPatchesEval(const HPatchesEvalOptions& options) {
   }
   const std::vector<HPatchesPair> pairs = ListHPatchesPairs(options.data_dir, options.subset);
 
-  MethodOptions method_options;
-  method_options.resize = options.resize;
-  method_options.resize_side = ResizeSide::kShort;
-  method_options.max_keypoints = options.max_keypoints;
-  method_options.black_white_mask = false;
+  const MethodOptions method_options = HPatchesMethodOptions(options);
   const std::unique_ptr<Method> method = CreateMethod(options.method, method_options);
   if (method->needs_ground_truth()) {
     ThrowError("method " + options.method + " needs ground truth that HPatches does not provide");

@@ -2,6 +2,8 @@
 
 #include <Eigen/Core>
 #include <nlohmann/json.hpp>
+
+#include "citymatch/eval/pair_runner.h"
 #include <string>
 #include <vector>
 
@@ -76,6 +78,11 @@ const std::vector<std::string>& HPatchesSummaryKeys();
 // extracted once for its five pairs). Writes OUT/summary.json and
 // OUT/pairs.jsonl atomically when out_dir is set.
 HPatchesEvalResult RunHPatchesEval(const HPatchesEvalOptions& options);
+
+// Match pictures of the first n pairs: the matches of the run (features
+// from OUT/features) with the RANSAC inliers at threshold th in green.
+std::vector<PairPicture> HPatchesPairPictures(const HPatchesEvalOptions& options, int n,
+                                              double th);
 
 // A text table, one row per summary (values rounded to 4 decimals here only).
 std::string FormatHPatchesTable(const std::vector<nlohmann::json>& summaries);

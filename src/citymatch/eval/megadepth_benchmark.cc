@@ -256,6 +256,43 @@ MethodOptions MegaDepthMethodOptions(int resize) {
   return mo;
 }
 
+std::vector<PairPicture> MegaDepthPairPictures(const MegaDepthEvalOptions& options, int n,
+                                               double th) {
+  CalibratedPairsDataset dataset = LoadCalibratedPairs(options.data_dir, options.pairs);
+  const MethodOptions mo = MegaDepthMethodOptions(options.resize);
+  const std::unique_ptr<Method> method = CreateMethod(options.method, mo);
+  FeatureCache cache(options.out_dir.empty() ? "" : JoinPath(options.out_dir, "features"),
+                     MethodConfigString(options.method, mo));
+  std::vector<PairPicture> out;
+  for (int i = 0; i < std::min<int>(n, dataset.pairs.size()); ++i) {
+    const CalibratedPair& pair = dataset.pairs[i];
+    PairPicture pic;
+    pic.image0 = dataset.ImagePath(pair.name0);
+    pic.image1 = dataset.ImagePath(pair.name1);
+    pic.matches = MatchImagePair(*method, cache, pic.image0, pic.image1);
+    const PairMatches& pm = pic.matches;
+    std::vector<Eigen::Vector2d> pts0, pts1;
+    for (const Match& m : pm.matches) {
+      pts0.push_back(ToResizedResolution(pm.keypoints0[m.i0], pm.scale0_x, pm.scale0_y));
+      pts1.push_back(ToResizedResolution(pm.keypoints1[m.i1], pm.scale1_x, pm.scale1_y));
+    }
+    RelativePoseOptions po;
+    po.estimator = options.estimator;
+    po.ransac_threshold_px = th;
+    const RelativePoseReport r =
+        EstimateRelativePose(pts0, pts1, ScaleIntrinsics(pair.K0, pm.scale0_x, pm.scale0_y),
+                             ScaleIntrinsics(pair.K1, pm.scale1_x, pm.scale1_y), po);
+    pic.inlier.assign(pm.matches.size(), false);
+    for (size_t k = 0; k < r.inlier_mask.size() && k < pic.inlier.size(); ++k) {
+      pic.inlier[k] = r.inlier_mask[k] != 0;
+    }
+    pic.title = options.method + "  " + pair.name0 + " - " + pair.name1;
+    pic.metric = "green: essential-matrix inliers at " + FormatMegaDepthThreshold(th) + " px";
+    out.push_back(std::move(pic));
+  }
+  return out;
+}
+
 MegaDepthEvalResult RunMegaDepthEval(const MegaDepthEvalOptions& options) {
   CheckRelativePoseEstimator(options.estimator);
   if (!(options.ransac_th > 0) && options.ransac_th != -1) {

@@ -90,6 +90,11 @@ std::string FormatMegaDepthThreshold(double th);
 // OUT/summary.json and OUT/pairs.jsonl atomically when out_dir is set.
 MegaDepthEvalResult RunMegaDepthEval(const MegaDepthEvalOptions& options);
 
+// Match pictures of the first n pairs: the matches of the run (features
+// from OUT/features) with the essential-matrix inliers at th px in green.
+std::vector<PairPicture> MegaDepthPairPictures(const MegaDepthEvalOptions& options, int n,
+                                               double th);
+
 // The summary keys in report order.
 const std::vector<std::string>& MegaDepthSummaryKeys();
 

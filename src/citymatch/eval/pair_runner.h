@@ -76,6 +76,15 @@ class FeatureCache {
 PairMatches MatchImagePair(const Method& method, FeatureCache& cache, const std::string& path0,
                            const std::string& path1, const PairGroundTruth* gt = nullptr);
 
+// One pair's matches as a match picture shows them (the apps layer draws).
+struct PairPicture {
+  std::string image0, image1;  // full paths
+  PairMatches matches;
+  std::vector<bool> inlier;    // per match
+  std::string title;
+  std::string metric;
+};
+
 // Binary (de)serialisation of features with a trailing checksum; Decode
 // returns false for anything malformed.
 std::string EncodeFeatures(const Features& f, double extract_seconds);
