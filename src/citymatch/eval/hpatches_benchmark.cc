@@ -13,6 +13,7 @@
 #include "citymatch/datasets/hpatches.h"
 #include "citymatch/estimation/homography.h"
 #include "citymatch/eval/metrics.h"
+#include "citymatch/eval/text_table.h"
 #include "citymatch/eval/pair_runner.h"
 #include "citymatch/image/image.h"
 
@@ -377,71 +378,24 @@ HPatchesEvalResult RunHPatchesEval(const HPatchesEvalOptions& options) {
 }
 
 std::string FormatHPatchesTable(const std::vector<json>& summaries) {
-  struct Column {
-    const char* key;
-    const char* header;
-  };
-  const std::vector<Column> columns = {{"method", "method"},
-                                       {"num_pairs", "pairs"},
-                                       {"ransac_th", "th"},
-                                       {"H_error_ransac@1px", "RANSAC@1"},
-                                       {"H_error_ransac@3px", "RANSAC@3"},
-                                       {"H_error_ransac@5px", "RANSAC@5"},
-                                       {"H_error_ransac_mAA", "mAA"},
-                                       {"H_error_dlt@1px", "DLT@1"},
-                                       {"H_error_dlt@3px", "DLT@3"},
-                                       {"H_error_dlt@5px", "DLT@5"},
-                                       {"mprec@1px", "P@1px"},
-                                       {"mprec@3px", "P@3px"},
-                                       {"mransac_inl", "inl"},
-                                       {"mransac_inl%", "inl%"},
-                                       {"mnum_keypoints", "kp"},
-                                       {"mnum_matches", "matches"},
-                                       {"time_per_pair_s", "s/pair"}};
-  auto is_count = [](const std::string& k) {
-    return k == "mransac_inl" || k == "mnum_keypoints" || k == "mnum_matches" || k == "ransac_th";
-  };
-  std::vector<std::vector<std::string>> rows;
-  std::vector<std::string> header;
-  for (const Column& c : columns) header.push_back(c.header);
-  rows.push_back(header);
-  for (const json& s : summaries) {
-    std::vector<std::string> row;
-    for (const Column& c : columns) {
-      if (!s.contains(c.key) || s[c.key].is_null()) {
-        row.push_back("-");
-      } else if (s[c.key].is_string()) {
-        row.push_back(s[c.key].get<std::string>());
-      } else if (s[c.key].is_number_integer()) {
-        row.push_back(std::to_string(s[c.key].get<long long>()));
-      } else if (s[c.key].is_number()) {
-        char buf[32];
-        std::snprintf(buf, sizeof(buf), is_count(c.key) ? "%.1f" : "%.4f", s[c.key].get<double>());
-        row.push_back(buf);
-      } else {
-        row.push_back(s[c.key].dump());
-      }
-    }
-    rows.push_back(row);
-  }
-  std::vector<size_t> width(columns.size(), 0);
-  for (const auto& row : rows)
-    for (size_t i = 0; i < row.size(); ++i) width[i] = std::max(width[i], row[i].size());
-  std::string out;
-  for (size_t r = 0; r < rows.size(); ++r) {
-    for (size_t i = 0; i < rows[r].size(); ++i) {
-      const std::string& cell = rows[r][i];
-      const std::string pad(width[i] - cell.size(), ' ');
-      out += i == 0 ? cell + pad : "  " + pad + cell;
-    }
-    out += "\n";
-    if (r == 0) {
-      size_t total = 0;
-      for (size_t i = 0; i < width.size(); ++i) total += width[i] + (i ? 2 : 0);
-      out += std::string(total, '-') + "\n";
-    }
-  }
-  return out;
+  return FormatSummaryTable({{"method", "method"},
+                             {"num_pairs", "pairs"},
+                             {"ransac_th", "th", "%.1f"},
+                             {"H_error_ransac@1px", "RANSAC@1"},
+                             {"H_error_ransac@3px", "RANSAC@3"},
+                             {"H_error_ransac@5px", "RANSAC@5"},
+                             {"H_error_ransac_mAA", "mAA"},
+                             {"H_error_dlt@1px", "DLT@1"},
+                             {"H_error_dlt@3px", "DLT@3"},
+                             {"H_error_dlt@5px", "DLT@5"},
+                             {"mprec@1px", "P@1px"},
+                             {"mprec@3px", "P@3px"},
+                             {"mransac_inl", "inl", "%.1f"},
+                             {"mransac_inl%", "inl%"},
+                             {"mnum_keypoints", "kp", "%.1f"},
+                             {"mnum_matches", "matches", "%.1f"},
+                             {"time_per_pair_s", "s/pair"}},
+                            summaries);
 }
 
 }  // namespace citymatch

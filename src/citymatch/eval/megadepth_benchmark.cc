@@ -13,6 +13,7 @@
 #include "citymatch/datasets/calibrated_pairs.h"
 #include "citymatch/estimation/relative_pose.h"
 #include "citymatch/eval/metrics.h"
+#include "citymatch/eval/text_table.h"
 #include "citymatch/eval/pair_runner.h"
 #include "citymatch/image/image.h"
 
@@ -407,68 +408,23 @@ MegaDepthEvalResult RunMegaDepthEval(const MegaDepthEvalOptions& options) {
 }
 
 std::string FormatMegaDepthTable(const std::vector<json>& summaries) {
-  struct Column {
-    const char* key;
-    const char* header;
-    const char* format;
-  };
-  const std::vector<Column> columns = {{"method", "method", ""},
-                                       {"estimator", "estimator", ""},
-                                       {"num_pairs", "pairs", ""},
-                                       {"rel_pose_error@5deg", "AUC@5", "%.4f"},
-                                       {"rel_pose_error@10deg", "AUC@10", "%.4f"},
-                                       {"rel_pose_error@20deg", "AUC@20", "%.4f"},
-                                       {"rel_pose_error_mAA", "mAA", "%.4f"},
-                                       {"best_ransac_th", "th", "%g"},
-                                       {"mepi_prec@1e-4", "P@1e-4", "%.4f"},
-                                       {"mepi_prec@5e-4", "P@5e-4", "%.4f"},
-                                       {"mepi_prec@1e-3", "P@1e-3", "%.4f"},
-                                       {"mnum_keypoints", "kp", "%.1f"},
-                                       {"mnum_matches", "matches", "%.1f"},
-                                       {"mransac_inl", "inl", "%.1f"},
-                                       {"mransac_inl%", "inl%", "%.3f"},
-                                       {"time_per_pair_s", "s/pair", "%.3f"}};
-  std::vector<std::vector<std::string>> rows;
-  std::vector<std::string> header;
-  for (const Column& c : columns) header.push_back(c.header);
-  rows.push_back(header);
-  for (const json& s : summaries) {
-    std::vector<std::string> row;
-    for (const Column& c : columns) {
-      if (!s.contains(c.key) || s[c.key].is_null()) {
-        row.push_back("-");
-      } else if (s[c.key].is_string()) {
-        row.push_back(s[c.key].get<std::string>());
-      } else if (s[c.key].is_number_integer()) {
-        row.push_back(std::to_string(s[c.key].get<long long>()));
-      } else if (s[c.key].is_number()) {
-        char buf[32];
-        std::snprintf(buf, sizeof(buf), c.format[0] ? c.format : "%g", s[c.key].get<double>());
-        row.push_back(buf);
-      } else {
-        row.push_back(s[c.key].dump());
-      }
-    }
-    rows.push_back(row);
-  }
-  std::vector<size_t> width(columns.size(), 0);
-  for (const auto& row : rows)
-    for (size_t i = 0; i < row.size(); ++i) width[i] = std::max(width[i], row[i].size());
-  std::string out;
-  for (size_t r = 0; r < rows.size(); ++r) {
-    for (size_t i = 0; i < rows[r].size(); ++i) {
-      const std::string& cell = rows[r][i];
-      const std::string pad(width[i] - cell.size(), ' ');
-      out += i == 0 ? cell + pad : "  " + pad + cell;
-    }
-    out += "\n";
-    if (r == 0) {
-      size_t total = 0;
-      for (size_t i = 0; i < width.size(); ++i) total += width[i] + (i ? 2 : 0);
-      out += std::string(total, '-') + "\n";
-    }
-  }
-  return out;
+  return FormatSummaryTable({{"method", "method"},
+                             {"estimator", "estimator"},
+                             {"num_pairs", "pairs"},
+                             {"rel_pose_error@5deg", "AUC@5"},
+                             {"rel_pose_error@10deg", "AUC@10"},
+                             {"rel_pose_error@20deg", "AUC@20"},
+                             {"rel_pose_error_mAA", "mAA"},
+                             {"best_ransac_th", "th", "%g"},
+                             {"mepi_prec@1e-4", "P@1e-4"},
+                             {"mepi_prec@5e-4", "P@5e-4"},
+                             {"mepi_prec@1e-3", "P@1e-3"},
+                             {"mnum_keypoints", "kp", "%.1f"},
+                             {"mnum_matches", "matches", "%.1f"},
+                             {"mransac_inl", "inl", "%.1f"},
+                             {"mransac_inl%", "inl%", "%.3f"},
+                             {"time_per_pair_s", "s/pair", "%.3f"}},
+                            summaries);
 }
 
 }  // namespace citymatch

@@ -16,6 +16,7 @@
 #include "citymatch/datasets/tum_facade.h"
 #include "citymatch/estimation/absolute_pose.h"
 #include "citymatch/eval/metrics.h"
+#include "citymatch/eval/text_table.h"
 #include "citymatch/eval/pair_runner.h"
 #include "citymatch/image/image.h"
 
@@ -376,65 +377,23 @@ TumEvalResult RunTumEval(const TumEvalOptions& options) {
 }
 
 std::string FormatTumTable(const std::vector<json>& summaries) {
-  struct Column {
-    const char* key;
-    const char* header;
-  };
-  const std::vector<Column> columns = {
-      {"method", "method"},          {"num_pairs", "pairs"},
-      {"mprec@5px", "P@5px"},        {"mprec@10px", "P@10px"},
-      {"mprec@30px", "P@30px"},      {"auc_R@1deg", "R@1"},
-      {"auc_R@3deg", "R@3"},         {"auc_R@10deg", "R@10"},
-      {"auc_t@0.5m", "t@0.5m"},      {"auc_t@1m", "t@1m"},
-      {"auc_t@5m", "t@5m"},          {"auc_center@1m", "C@1m"},
-      {"ransac_success", "success"}, {"mransac_inl", "inl"},
-      {"mnum_matches", "matches"},   {"time_per_pair_s", "s/pair"}};
-  std::vector<std::vector<std::string>> rows;
-  std::vector<std::string> header;
-  for (const Column& c : columns) header.push_back(c.header);
-  rows.push_back(header);
-  for (const json& s : summaries) {
-    std::vector<std::string> row;
-    for (const Column& c : columns) {
-      if (!s.contains(c.key)) {
-        row.push_back("-");
-      } else if (s[c.key].is_string()) {
-        row.push_back(s[c.key].get<std::string>());
-      } else if (s[c.key].is_number_integer()) {
-        row.push_back(std::to_string(s[c.key].get<long long>()));
-      } else if (s[c.key].is_number()) {
-        char buf[32];
-        const double v = s[c.key].get<double>();
-        std::snprintf(buf, sizeof(buf), std::string(c.key) == "mransac_inl" ||
-                                                std::string(c.key) == "mnum_matches"
-                                            ? "%.1f"
-                                            : "%.4f",
-                      v);
-        row.push_back(buf);
-      } else {
-        row.push_back(s[c.key].dump());
-      }
-    }
-    rows.push_back(row);
-  }
-  std::vector<size_t> width(columns.size(), 0);
-  for (const auto& row : rows)
-    for (size_t i = 0; i < row.size(); ++i) width[i] = std::max(width[i], row[i].size());
-  std::string out;
-  for (size_t r = 0; r < rows.size(); ++r) {
-    for (size_t i = 0; i < rows[r].size(); ++i) {
-      const std::string& cell = rows[r][i];
-      const std::string pad(width[i] - cell.size(), ' ');
-      out += i == 0 ? cell + pad : "  " + pad + cell;
-    }
-    out += "\n";
-    if (r == 0) {
-      size_t total = 0;
-      for (size_t i = 0; i < width.size(); ++i) total += width[i] + (i ? 2 : 0);
-      out += std::string(total, '-') + "\n";
-    }
-  }
-  return out;
+  return FormatSummaryTable({{"method", "method"},
+                             {"num_pairs", "pairs"},
+                             {"mprec@5px", "P@5px"},
+                             {"mprec@10px", "P@10px"},
+                             {"mprec@30px", "P@30px"},
+                             {"auc_R@1deg", "R@1"},
+                             {"auc_R@3deg", "R@3"},
+                             {"auc_R@10deg", "R@10"},
+                             {"auc_t@0.5m", "t@0.5m"},
+                             {"auc_t@1m", "t@1m"},
+                             {"auc_t@5m", "t@5m"},
+                             {"auc_center@1m", "C@1m"},
+                             {"ransac_success", "success"},
+                             {"mransac_inl", "inl", "%.1f"},
+                             {"mnum_matches", "matches", "%.1f"},
+                             {"time_per_pair_s", "s/pair"}},
+                            summaries);
 }
 
 }  // namespace citymatch
