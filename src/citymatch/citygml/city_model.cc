@@ -1,0 +1,356 @@
+#include "citymatch/citygml/city_model.h"
+
+#include <algorithm>
+#include <array>
+#include <cctype>
+#include <cmath>
+#include <cstdio>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "citymatch/core/error.h"
+#include "citymatch/core/file_util.h"
+
+namespace citymatch {
+
+std::string SurfaceTypeName(SurfaceType type) {
+  switch (type) {
+    case SurfaceType::kWall:
+      return "wall";
+    case SurfaceType::kRoof:
+      return "roof";
+    case SurfaceType::kGround:
+      return "ground";
+    default:
+      return "other";
+  }
+}
+
+bool IsClosedRing(const std::vector<Eigen::Vector3d>& ring) {
+  return ring.size() >= 2 && ring.front() == ring.back();
+}
+
+std::vector<Eigen::Vector3d> ClosedRing(const std::vector<Eigen::Vector3d>& ring) {
+  std::vector<Eigen::Vector3d> out = ring;
+  if (!out.empty() && !IsClosedRing(out)) out.push_back(out.front());
+  return out;
+}
+
+// Texture URIs are relative to the model file's folder; file:// URLs and
+// percent escapes (%20) occur in exports, backslashes in Windows ones.
+std::string ResolveTexturePath(const std::string& model_file, const std::string& uri) {
+  std::string p = uri;
+  if (p.rfind("file://", 0) == 0) p = p.substr(7);
+  std::string decoded;
+  for (size_t i = 0; i < p.size(); ++i) {
+    if (p[i] == '%' && i + 2 < p.size() && std::isxdigit(static_cast<unsigned char>(p[i + 1])) &&
+        std::isxdigit(static_cast<unsigned char>(p[i + 2]))) {
+      decoded += static_cast<char>(std::stoi(p.substr(i + 1, 2), nullptr, 16));
+      i += 2;
+    } else {
+      decoded += p[i] == '\\' ? '/' : p[i];
+    }
+  }
+  if (IsAbsolutePath(decoded)) return decoded;
+  return JoinPath(DirName(model_file), decoded);
+}
+
+CityModel ReadCityModel(const std::string& path) {
+  auto ends_with = [&](const std::string& suffix) {
+    return path.size() >= suffix.size() &&
+           path.compare(path.size() - suffix.size(), suffix.size(), suffix) == 0;
+  };
+  if (ends_with(".json") || ends_with(".cityjson") || ends_with(".JSON")) return ReadCityJson(path);
+  if (ends_with(".gml") || ends_with(".xml") || ends_with(".GML")) return ReadCityGml(path);
+  if (!FileExists(path)) ThrowError(path + ": city model file not found");
+  const std::string text = ReadFile(path);
+  for (char c : text) {
+    if (std::isspace(static_cast<unsigned char>(c))) continue;
+    return c == '{' ? ReadCityJson(path) : ReadCityGml(path);
+  }
+  ThrowError(path + ": empty city model file");
+}
+
+// ---------------------------------------------------------------------------
+// Writers.
+
+namespace {
+
+std::string Num(double v) {
+  char buf[40];
+  std::snprintf(buf, sizeof(buf), "%.17g", v);
+  return buf;
+}
+
+std::string XmlEscape(const std::string& s) {
+  std::string o;
+  for (char c : s) {
+    switch (c) {
+      case '&':
+        o += "&amp;";
+        break;
+      case '<':
+        o += "&lt;";
+        break;
+      case '>':
+        o += "&gt;";
+        break;
+      case '"':
+        o += "&quot;";
+        break;
+      default:
+        o += c;
+    }
+  }
+  return o;
+}
+
+std::string ThematicElement(SurfaceType t) {
+  switch (t) {
+    case SurfaceType::kWall:
+      return "bldg:WallSurface";
+    case SurfaceType::kRoof:
+      return "bldg:RoofSurface";
+    case SurfaceType::kGround:
+      return "bldg:GroundSurface";
+    default:
+      return "bldg:ClosureSurface";
+  }
+}
+
+std::string CityJsonSemanticType(SurfaceType t) {
+  switch (t) {
+    case SurfaceType::kWall:
+      return "WallSurface";
+    case SurfaceType::kRoof:
+      return "RoofSurface";
+    case SurfaceType::kGround:
+      return "GroundSurface";
+    default:
+      return "ClosureSurface";
+  }
+}
+
+std::string RingId(const Surface& s, size_t r) {
+  if (r < s.ring_ids.size() && !s.ring_ids[r].empty()) return s.ring_ids[r];
+  return s.id + "_ring" + std::to_string(r);
+}
+
+std::string SrsUrl(const std::string& crs) {
+  if (crs.rfind("EPSG:", 0) == 0 && crs.find('+') == std::string::npos) {
+    return "https://www.opengis.net/def/crs/EPSG/0/" + crs.substr(5);
+  }
+  return crs;
+}
+
+}  // namespace
+
+void WriteCityGml(const CityModel& model, const std::string& path) {
+  std::ostringstream o;
+  o << "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"
+    << "<core:CityModel xmlns:core=\"http://www.opengis.net/citygml/2.0\" "
+       "xmlns:bldg=\"http://www.opengis.net/citygml/building/2.0\" "
+       "xmlns:app=\"http://www.opengis.net/citygml/appearance/2.0\" "
+       "xmlns:gml=\"http://www.opengis.net/gml\" "
+       "xmlns:xlink=\"http://www.w3.org/1999/xlink\">\n";
+  const std::string srs = model.srs_name.empty() ? model.crs : model.srs_name;
+  // Envelope of all vertices: libcitygml reads the model's srsName from it.
+  Eigen::Vector3d lo = Eigen::Vector3d::Constant(INFINITY), hi = -lo;
+  for (const Surface& s : model.surfaces) {
+    for (const auto& ring : s.rings) {
+      for (const Eigen::Vector3d& x : ring) {
+        lo = lo.cwiseMin(x);
+        hi = hi.cwiseMax(x);
+      }
+    }
+  }
+  if (!model.surfaces.empty()) {
+    o << "<gml:boundedBy><gml:Envelope" << (srs.empty() ? "" : " srsName=\"" + XmlEscape(srs) + "\"")
+      << " srsDimension=\"3\"><gml:lowerCorner>" << Num(lo.x()) << " " << Num(lo.y()) << " "
+      << Num(lo.z()) << "</gml:lowerCorner><gml:upperCorner>" << Num(hi.x()) << " "
+      << Num(hi.y()) << " " << Num(hi.z()) << "</gml:upperCorner></gml:Envelope></gml:boundedBy>\n";
+  }
+  // Buildings in first-appearance order; surfaces grouped by thematic id.
+  std::vector<std::string> buildings;
+  std::map<std::string, std::vector<const Surface*>> by_building;
+  for (const Surface& s : model.surfaces) {
+    if (!by_building.count(s.building_id)) buildings.push_back(s.building_id);
+    by_building[s.building_id].push_back(&s);
+  }
+  for (const std::string& b : buildings) {
+    o << "<core:cityObjectMember>\n<bldg:Building gml:id=\"" << XmlEscape(b) << "\">\n";
+    for (const Surface* s : by_building[b]) {
+      const std::string elem = ThematicElement(s->type);
+      const std::string sid = s->surface_id.empty() ? s->id + "_surface" : s->surface_id;
+      o << "<bldg:boundedBy><" << elem << " gml:id=\"" << XmlEscape(sid) << "\">"
+        << "<bldg:lod" << (s->lod >= 0 ? s->lod : 2) << "MultiSurface><gml:MultiSurface>"
+        << "<gml:surfaceMember><gml:Polygon gml:id=\"" << XmlEscape(s->id) << "\">\n";
+      for (size_t r = 0; r < s->rings.size(); ++r) {
+        const char* side = r == 0 ? "gml:exterior" : "gml:interior";
+        o << "<" << side << "><gml:LinearRing gml:id=\"" << XmlEscape(RingId(*s, r))
+          << "\"><gml:posList srsDimension=\"3\">";
+        const auto ring = ClosedRing(s->rings[r]);
+        for (size_t i = 0; i < ring.size(); ++i) {
+          o << (i ? " " : "") << Num(ring[i].x()) << " " << Num(ring[i].y()) << " "
+            << Num(ring[i].z());
+        }
+        o << "</gml:posList></gml:LinearRing></" << side << ">\n";
+      }
+      o << "</gml:Polygon></gml:surfaceMember></gml:MultiSurface></bldg:lod"
+        << (s->lod >= 0 ? s->lod : 2) << "MultiSurface></" << elem << "></bldg:boundedBy>\n";
+    }
+    o << "</bldg:Building>\n</core:cityObjectMember>\n";
+  }
+  // One Appearance per theme, one ParameterizedTexture per image (an atlas
+  // is one texture with many targets, as producers write it).
+  std::map<std::string, std::map<std::string, std::vector<std::pair<const Surface*, size_t>>>>
+      by_theme;
+  for (const Surface& s : model.surfaces) {
+    for (size_t t = 0; t < s.textures.size(); ++t) {
+      by_theme[s.textures[t].theme][s.textures[t].image_uri].push_back({&s, t});
+    }
+  }
+  for (const auto& [theme, images] : by_theme) {
+    o << "<app:appearanceMember><app:Appearance><app:theme>" << XmlEscape(theme)
+      << "</app:theme>\n";
+    for (const auto& [uri, targets] : images) {
+      o << "<app:surfaceDataMember><app:ParameterizedTexture><app:imageURI>" << XmlEscape(uri)
+        << "</app:imageURI>\n";
+      for (const auto& [s, t] : targets) {
+        o << "<app:target uri=\"#" << XmlEscape(s->id) << "\"><app:TexCoordList>\n";
+        const SurfaceTexture& tex = s->textures[t];
+        for (size_t r = 0; r < s->rings.size() && r < tex.st.size(); ++r) {
+          std::vector<Eigen::Vector2d> st = tex.st[r];
+          // Close st with the ring.
+          if (!IsClosedRing(s->rings[r]) && !st.empty()) st.push_back(st.front());
+          o << "<app:textureCoordinates ring=\"#" << XmlEscape(RingId(*s, r)) << "\">";
+          for (size_t i = 0; i < st.size(); ++i) {
+            o << (i ? " " : "") << Num(st[i].x()) << " " << Num(st[i].y());
+          }
+          o << "</app:textureCoordinates>\n";
+        }
+        o << "</app:TexCoordList></app:target>\n";
+      }
+      o << "</app:ParameterizedTexture></app:surfaceDataMember>\n";
+    }
+    o << "</app:Appearance></app:appearanceMember>\n";
+  }
+  o << "</core:CityModel>\n";
+  WriteFileAtomic(path, o.str());
+}
+
+void WriteCityJson(const CityModel& model, const std::string& path, double scale,
+                   const Eigen::Vector3d& origin) {
+  using nlohmann::json;
+  json doc;
+  doc["type"] = "CityJSON";
+  doc["version"] = "2.0";
+  doc["transform"] = {{"scale", {scale, scale, scale}},
+                      {"translate", {origin.x(), origin.y(), origin.z()}}};
+  if (!model.crs.empty()) doc["metadata"]["referenceSystem"] = SrsUrl(model.crs);
+  json vertices = json::array();
+  std::map<std::array<long long, 3>, int> vertex_index;
+  auto vertex = [&](const Eigen::Vector3d& x) {
+    std::array<long long, 3> key;
+    for (int k = 0; k < 3; ++k) {
+      const double q = (x[k] - origin[k]) / scale;
+      key[k] = std::llround(q);
+      if (std::abs(q - key[k]) > 1e-6) {
+        ThrowError(path + ": vertex coordinate " + Num(x[k]) + " is not a multiple of the scale");
+      }
+    }
+    auto it = vertex_index.find(key);
+    if (it != vertex_index.end()) return it->second;
+    const int i = static_cast<int>(vertices.size());
+    vertices.push_back({key[0], key[1], key[2]});
+    vertex_index[key] = i;
+    return i;
+  };
+  json textures = json::array();
+  std::map<std::string, int> texture_index;
+  json uvs = json::array();
+  auto texture = [&](const std::string& uri) {
+    auto it = texture_index.find(uri);
+    if (it != texture_index.end()) return it->second;
+    std::string ext = uri.substr(uri.find_last_of('.') + 1);
+    for (char& c : ext) c = static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
+    const int i = static_cast<int>(textures.size());
+    textures.push_back({{"type", ext == "JPEG" ? "JPG" : ext}, {"image", uri}});
+    texture_index[uri] = i;
+    return i;
+  };
+  std::vector<std::string> themes;
+  for (const Surface& s : model.surfaces) {
+    for (const SurfaceTexture& t : s.textures) {
+      if (std::find(themes.begin(), themes.end(), t.theme) == themes.end()) {
+        themes.push_back(t.theme);
+      }
+    }
+  }
+  json objects = json::object();
+  std::vector<std::string> order;
+  std::map<std::string, std::vector<const Surface*>> by_building;
+  for (const Surface& s : model.surfaces) {
+    if (!by_building.count(s.building_id)) order.push_back(s.building_id);
+    by_building[s.building_id].push_back(&s);
+  }
+  for (const std::string& b : order) {
+    json boundaries = json::array(), sem_surfaces = json::array(), sem_values = json::array();
+    std::map<std::string, json> tex_values;
+    for (const std::string& th : themes) tex_values[th] = json::array();
+    int lod = 2;
+    for (const Surface* s : by_building[b]) {
+      if (s->lod >= 0) lod = s->lod;
+      json surface = json::array();
+      for (const auto& ring : s->rings) {
+        json r = json::array();
+        const size_t n = IsClosedRing(ring) ? ring.size() - 1 : ring.size();
+        for (size_t i = 0; i < n; ++i) r.push_back(vertex(ring[i]));
+        surface.push_back(r);
+      }
+      boundaries.push_back(surface);
+      json sem = {{"type", CityJsonSemanticType(s->type)}};
+      if (!s->surface_id.empty()) sem["id"] = s->surface_id;
+      sem_values.push_back(sem_surfaces.size());
+      sem_surfaces.push_back(sem);
+      for (const std::string& th : themes) {
+        const SurfaceTexture* tex = nullptr;
+        for (const SurfaceTexture& t : s->textures) {
+          if (t.theme == th) tex = &t;
+        }
+        json rings_tex = json::array();
+        for (size_t r = 0; r < s->rings.size(); ++r) {
+          if (tex == nullptr || r >= tex->st.size() || tex->st[r].empty()) {
+            rings_tex.push_back(json::array({nullptr}));
+            continue;
+          }
+          json rt = json::array({texture(tex->image_uri)});
+          const size_t n =
+              IsClosedRing(s->rings[r]) ? s->rings[r].size() - 1 : s->rings[r].size();
+          for (size_t i = 0; i < n && i < tex->st[r].size(); ++i) {
+            rt.push_back(uvs.size());
+            uvs.push_back({tex->st[r][i].x(), tex->st[r][i].y()});
+          }
+          rings_tex.push_back(rt);
+        }
+        tex_values[th].push_back(rings_tex);
+      }
+    }
+    json geom = {{"type", "MultiSurface"},
+                 {"lod", std::to_string(lod)},
+                 {"boundaries", boundaries},
+                 {"semantics", {{"surfaces", sem_surfaces}, {"values", sem_values}}}};
+    for (const std::string& th : themes) geom["texture"][th]["values"] = tex_values[th];
+    objects[b] = {{"type", "Building"}, {"geometry", json::array({geom})}};
+  }
+  doc["CityObjects"] = objects;
+  doc["vertices"] = vertices;
+  if (!textures.empty()) {
+    doc["appearance"]["textures"] = textures;
+    doc["appearance"]["vertices-texture"] = uvs;
+  }
+  WriteFileAtomic(path, doc.dump() + "\n");
+}
+
+}  // namespace citymatch

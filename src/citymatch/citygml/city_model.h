@@ -1,0 +1,76 @@
+#pragma once
+
+#include <Eigen/Core>
+#include <string>
+#include <vector>
+
+namespace citymatch {
+
+// A city model reduced to what facade extraction needs: planar surfaces with
+// their rings in double precision, exactly as the file stores them (no
+// tessellation, no duplicate-vertex removal; CityGML rings stay closed,
+// CityJSON rings stay open), and their textures per theme.
+
+enum class SurfaceType { kWall, kRoof, kGround, kOther };
+
+std::string SurfaceTypeName(SurfaceType type);  // "wall", "roof", "ground", "other"
+
+// One theme's texture of one surface: the image and one (s, t) per vertex of
+// each ring (rings in the same order as Surface::rings). A ring without
+// coordinates has an empty list.
+struct SurfaceTexture {
+  std::string theme;
+  std::string image_uri;   // as written in the file
+  std::string image_path;  // resolved against the model file's folder
+  std::vector<std::vector<Eigen::Vector2d>> st;
+};
+
+struct Surface {
+  // Unique per polygon: the CityGML polygon gml:id (generated
+  // "<surface_id>_<k>" when it has none); in CityJSON
+  // "<object id>_g<geometry index>_s<surface index>".
+  std::string id;
+  std::string surface_id;   // thematic surface (WallSurface ...) id, may be empty
+  std::string building_id;  // top-level city object (Building) id
+  SurfaceType type = SurfaceType::kOther;
+  int lod = -1;
+  // rings[0] is the exterior ring, the rest are interior rings.
+  std::vector<std::vector<Eigen::Vector3d>> rings;
+  std::vector<std::string> ring_ids;  // CityGML LinearRing gml:ids (may be empty)
+  std::vector<SurfaceTexture> textures;
+};
+
+struct CityModel {
+  std::string file;
+  std::string format;    // "CityGML" or "CityJSON <version>"
+  std::string srs_name;  // as written (srsName / referenceSystem); empty when absent
+  std::string crs;       // normalised for PROJ ("EPSG:6697"); empty when unknown
+  std::vector<std::string> themes;
+  std::vector<Surface> surfaces;
+  // Problems that did not stop reading, each naming the file and object.
+  std::vector<std::string> warnings;
+};
+
+// Reads CityGML 1.0/2.0 (libcitygml) or CityJSON 1.0-2.0 (by extension:
+// .json / .city.json / .cityjson, else by a leading '{'). Throws Error naming
+// the file for unreadable or malformed input; per-object problems become
+// warnings (also logged).
+CityModel ReadCityModel(const std::string& path);
+CityModel ReadCityGml(const std::string& path);
+CityModel ReadCityJson(const std::string& path);
+
+// Writers (used by synth --procedural and tests). Textures are written as
+// given (image_uri relative to the output file); rings are written as stored
+// (CityGML closes open rings, CityJSON drops the closing duplicate).
+// CityJSON vertices use `transform` with the given scale and
+// translate = `origin`; coordinates must be multiples of the scale.
+void WriteCityGml(const CityModel& model, const std::string& path);
+void WriteCityJson(const CityModel& model, const std::string& path, double scale = 0.001,
+                   const Eigen::Vector3d& origin = Eigen::Vector3d::Zero());
+
+// The ring with its closing duplicate (first vertex repeated) when it has
+// none, or unchanged.
+std::vector<Eigen::Vector3d> ClosedRing(const std::vector<Eigen::Vector3d>& ring);
+bool IsClosedRing(const std::vector<Eigen::Vector3d>& ring);
+
+}  // namespace citymatch

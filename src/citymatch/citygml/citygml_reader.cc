@@ -1,0 +1,293 @@
+// CityGML 1.0 / 2.0 through libcitygml, keeping the original rings.
+//
+// libcitygml tessellates polygons and drops ring vertices unless told not
+// to: with tesselate = false and optimize = false, Polygon::finish() leaves
+// every LinearRing as parsed (closing vertex included) and the texture
+// coordinates stay in the TextureTargetDefinitions, keyed by ring gml:id.
+// libcitygml runs Xerces without namespace processing, so undeclared
+// prefixes (PLATEAU's `energy:`) are accepted; we only warn about them.
+
+#include <citygml/appearance.h>
+#include <citygml/citygml.h>
+#include <citygml/citygmllogger.h>
+#include <citygml/citymodel.h>
+#include <citygml/cityobject.h>
+#include <citygml/geometry.h>
+#include <citygml/linearring.h>
+#include <citygml/polygon.h>
+#include <citygml/texture.h>
+#include <citygml/texturecoordinates.h>
+#include <citygml/texturetargetdefinition.h>
+
+#include <algorithm>
+#include <map>
+#include <mutex>
+#include <regex>
+#include <set>
+#include <sstream>
+
+#include "citymatch/citygml/city_model.h"
+#include "citymatch/citygml/crs.h"
+#include "citymatch/core/error.h"
+#include "citymatch/core/file_util.h"
+#include "citymatch/core/log.h"
+
+namespace citymatch {
+
+std::string ResolveTexturePath(const std::string& model_file, const std::string& uri);
+
+namespace {
+
+// Collects libcitygml's messages: errors decide whether the file failed,
+// warnings are passed on naming the file.
+class CollectingLogger : public citygml::CityGMLLogger {
+ public:
+  CollectingLogger() : citygml::CityGMLLogger(LOGLEVEL::LL_WARNING) {}
+  void log(LOGLEVEL level, const std::string& message, const char*, int) const override {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (level == LOGLEVEL::LL_ERROR) {
+      errors_.push_back(message);
+    } else if (level == LOGLEVEL::LL_WARNING) {
+      warnings_.push_back(message);
+    }
+  }
+  std::vector<std::string> errors() const { return errors_; }
+  std::vector<std::string> warnings() const { return warnings_; }
+
+ private:
+  mutable std::mutex mutex_;
+  mutable std::vector<std::string> errors_;
+  mutable std::vector<std::string> warnings_;
+};
+
+SurfaceType TypeOf(citygml::CityObject::CityObjectsType t) {
+  using T = citygml::CityObject::CityObjectsType;
+  switch (t) {
+    case T::COT_WallSurface:
+      return SurfaceType::kWall;
+    case T::COT_RoofSurface:
+      return SurfaceType::kRoof;
+    case T::COT_GroundSurface:
+      return SurfaceType::kGround;
+    default:
+      return SurfaceType::kOther;
+  }
+}
+
+bool IsThematicSurface(citygml::CityObject::CityObjectsType t) {
+  using T = citygml::CityObject::CityObjectsType;
+  return t == T::COT_WallSurface || t == T::COT_RoofSurface || t == T::COT_GroundSurface ||
+         t == T::COT_ClosureSurface || t == T::COT_FloorSurface ||
+         t == T::COT_InteriorWallSurface || t == T::COT_CeilingSurface ||
+         t == T::COT_OuterCeilingSurface || t == T::COT_OuterFloorSurface;
+}
+
+int LineOf(const std::string& text, size_t pos) {
+  return 1 + static_cast<int>(std::count(text.begin(), text.begin() + pos, '\n'));
+}
+
+// Element and attribute prefixes used in the text but never bound by an
+// xmlns:prefix declaration, with the line of the first use.
+std::map<std::string, int> UndeclaredPrefixes(const std::string& text) {
+  std::set<std::string> declared = {"xml", "xmlns"};
+  static const std::regex kDecl(R"(xmlns:([A-Za-z_][\w.\-]*)\s*=)");
+  for (auto it = std::sregex_iterator(text.begin(), text.end(), kDecl);
+       it != std::sregex_iterator(); ++it) {
+    declared.insert((*it)[1].str());
+  }
+  std::map<std::string, int> out;
+  static const std::regex kUse(R"(<\/?([A-Za-z_][\w.\-]*):[A-Za-z_])");
+  for (auto it = std::sregex_iterator(text.begin(), text.end(), kUse);
+       it != std::sregex_iterator(); ++it) {
+    const std::string p = (*it)[1].str();
+    if (!declared.count(p) && !out.count(p)) out[p] = LineOf(text, it->position());
+  }
+  return out;
+}
+
+struct Walker {
+  CityModel* model;
+  std::map<std::string, size_t> index_by_polygon;  // polygon id -> model->surfaces index
+  std::set<std::string> themes;
+
+  void AddWarning(const std::string& w) {
+    model->warnings.push_back(w);
+    LogWarning(w);
+  }
+
+  void AddPolygon(const citygml::Polygon& poly, const std::string& building_id,
+                  const std::string& surface_id, SurfaceType type, bool thematic, int lod,
+                  int counter) {
+    std::string id = poly.getId();
+    if (id.empty()) id = (surface_id.empty() ? building_id : surface_id) + "_" +
+                         std::to_string(counter);
+    auto found = index_by_polygon.find(id);
+    if (found != index_by_polygon.end()) {
+      // A polygon referenced again (xlink from a solid): keep one copy, with
+      // the thematic type if any of its references is thematic.
+      Surface& s = model->surfaces[found->second];
+      if (thematic && s.surface_id.empty()) {
+        s.type = type;
+        s.surface_id = surface_id;
+      }
+      return;
+    }
+    Surface s;
+    s.id = id;
+    s.surface_id = surface_id;
+    s.building_id = building_id;
+    s.type = type;
+    s.lod = lod;
+    std::vector<std::shared_ptr<const citygml::LinearRing>> rings;
+    if (poly.exteriorRing() != nullptr) rings.push_back(poly.exteriorRing());
+    for (const auto& r : poly.interiorRings()) rings.push_back(r);
+    if (poly.exteriorRing() == nullptr) {
+      AddWarning(model->file + ": polygon '" + id + "' has no exterior ring; skipped");
+      return;
+    }
+    for (const auto& r : rings) {
+      std::vector<Eigen::Vector3d> ring;
+      for (const TVec3d& v : r->getVertices()) ring.emplace_back(v.x, v.y, v.z);
+      s.rings.push_back(std::move(ring));
+      s.ring_ids.push_back(r->getId());
+    }
+    for (bool front : {true, false}) {
+      for (const std::string& theme : poly.getAllTextureThemes(front)) {
+        auto def = poly.getTextureTargetDefinitionForTheme(theme, front);
+        if (def == nullptr || def->getAppearance() == nullptr) continue;
+        // A theme with both a front and a back texture: keep the front one.
+        bool have = false;
+        for (const SurfaceTexture& t : s.textures) have = have || t.theme == theme;
+        if (have) continue;
+        SurfaceTexture tex;
+        tex.theme = theme;
+        tex.image_uri = def->getAppearance()->getUrl();
+        tex.image_path = ResolveTexturePath(model->file, tex.image_uri);
+        for (const auto& r : rings) {
+          std::vector<Eigen::Vector2d> st;
+          auto coords = def->getTextureCoordinatesForID(r->getId());
+          if (coords == nullptr) {
+            for (unsigned i = 0; i < def->getTextureCoordinatesCount(); ++i) {
+              if (def->getTextureCoordinates(i)->targets(*r)) {
+                coords = def->getTextureCoordinates(i);
+                break;
+              }
+            }
+          }
+          if (coords != nullptr) {
+            // libcitygml stores (s, t) as float; double from there on.
+            for (const TVec2f& c : coords->getCoords()) st.emplace_back(c.x, c.y);
+          }
+          tex.st.push_back(std::move(st));
+        }
+        themes.insert(theme);
+        s.textures.push_back(std::move(tex));
+      }
+    }
+    index_by_polygon[id] = model->surfaces.size();
+    model->surfaces.push_back(std::move(s));
+  }
+
+  void AddGeometry(const citygml::Geometry& g, const std::string& building_id,
+                   const std::string& surface_id, SurfaceType type, bool thematic, int* counter) {
+    for (unsigned i = 0; i < g.getPolygonsCount(); ++i) {
+      AddPolygon(*g.getPolygon(i), building_id, surface_id, type, thematic,
+                 static_cast<int>(g.getLOD()), (*counter)++);
+    }
+    for (unsigned i = 0; i < g.getGeometriesCount(); ++i) {
+      AddGeometry(g.getGeometry(i), building_id, surface_id, type, thematic, counter);
+    }
+  }
+
+  // Thematic surfaces first, so a polygon that a solid references again keeps
+  // the type of its WallSurface.
+  void AddObject(const citygml::CityObject& obj, const std::string& building_id, bool thematic_pass) {
+    const bool thematic = IsThematicSurface(obj.getType());
+    if (thematic == thematic_pass) {
+      int counter = 0;
+      for (unsigned i = 0; i < obj.getGeometriesCount(); ++i) {
+        AddGeometry(obj.getGeometry(i), building_id, thematic ? obj.getId() : "",
+                    thematic ? TypeOf(obj.getType()) : SurfaceType::kOther, thematic, &counter);
+      }
+    }
+    for (unsigned i = 0; i < obj.getChildCityObjectsCount(); ++i) {
+      AddObject(obj.getChildCityObject(i), building_id, thematic_pass);
+    }
+  }
+};
+
+}  // namespace
+
+CityModel ReadCityGml(const std::string& path) {
+  if (!FileExists(path)) ThrowError(path + ": CityGML file not found");
+  const std::string text = ReadFile(path);
+  CityModel model;
+  model.file = path;
+  model.format = "CityGML";
+  for (const auto& [prefix, line] : UndeclaredPrefixes(text)) {
+    const std::string w = FormatLocation(path, line,
+                                         "undeclared XML namespace prefix '" + prefix +
+                                             "' (not conformant); accepted, since libcitygml "
+                                             "parses without namespace processing");
+    model.warnings.push_back(w);
+    LogWarning(w);
+  }
+
+  citygml::ParserParams params;
+  params.tesselate = false;
+  params.optimize = false;
+  params.keepVertices = true;
+  params.pruneEmptyObjects = false;
+  auto logger = std::make_shared<CollectingLogger>();
+  std::shared_ptr<const citygml::CityModel> city;
+  try {
+    std::istringstream stream(text);
+    city = citygml::load(stream, params, logger);
+  } catch (const std::exception& e) {
+    ThrowError(path + ": CityGML parser failed: " + e.what());
+  }
+  const std::vector<std::string> errors = logger->errors();
+  if (city == nullptr || !errors.empty()) {
+    std::string what = errors.empty() ? "no CityModel found" : errors.front();
+    if (errors.size() > 1) what += " (and " + std::to_string(errors.size() - 1) + " more errors)";
+    ThrowError(path + ": malformed CityGML: " + what);
+  }
+  for (const std::string& w : logger->warnings()) {
+    model.warnings.push_back(path + ": " + w);
+    LogWarning(path + ": " + w);
+  }
+
+  model.srs_name = city->getSRSName();
+  if (model.srs_name.empty()) {
+    // libcitygml takes the srsName from the model's envelope only; many files
+    // put it on the geometries.
+    static const std::regex kSrs(R"(srsName\s*=\s*"([^"]*)\")");
+    std::smatch m;
+    if (std::regex_search(text, m, kSrs)) model.srs_name = m[1].str();
+  }
+  model.crs = NormalizeCrsName(model.srs_name);
+  if (model.crs.empty()) {
+    const std::string w = path + ": no srsName; coordinates are used as they are";
+    model.warnings.push_back(w);
+    LogWarning(w);
+  } else if (!IsKnownCrs(model.crs)) {
+    const std::string w = path + ": CRS '" + model.srs_name + "' is not known to PROJ";
+    model.warnings.push_back(w);
+    LogWarning(w);
+  }
+
+  Walker walker{&model, {}, {}};
+  for (const citygml::CityObject* root : city->getRootCityObjects()) {
+    walker.AddObject(*root, root->getId(), true);
+  }
+  for (const citygml::CityObject* root : city->getRootCityObjects()) {
+    walker.AddObject(*root, root->getId(), false);
+  }
+  model.themes.assign(walker.themes.begin(), walker.themes.end());
+  for (const std::string& t : city->themes()) {
+    if (!walker.themes.count(t)) model.themes.push_back(t);
+  }
+  return model;
+}
+
+}  // namespace citymatch

@@ -1,0 +1,459 @@
+#include "citymatch/citygml/extract.h"
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgproc.hpp>
+#include <set>
+#include <sstream>
+
+#include "citymatch/citygml/crs.h"
+#include "citymatch/core/error.h"
+#include "citymatch/core/file_util.h"
+#include "citymatch/core/log.h"
+#include "citymatch/datasets/tum_facade.h"
+#include "citymatch/image/image.h"
+
+namespace citymatch {
+namespace {
+
+// st may sit a float rounding step outside [0, 1] (libcitygml stores float).
+constexpr double kStTolerance = 1e-6;
+// Crop edges: an st exactly on a pixel edge must not pull in the neighbour.
+constexpr double kPixelEdgeTolerance = 1e-3;
+constexpr double kMinArea = 1e-6;        // m^2: below this a ring is degenerate
+constexpr double kPlanarityWarn = 0.05;  // m
+
+std::string Sanitize(const std::string& s) {
+  std::string o;
+  for (char c : s) {
+    const bool ok = std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_' || c == '.';
+    o += ok ? c : '_';
+  }
+  if (o.empty()) o = "surface";
+  return o;
+}
+
+bool TypeSelected(const std::string& selection, SurfaceType type) {
+  return selection == "all" || selection == SurfaceTypeName(type);
+}
+
+double StArea(const std::vector<Eigen::Vector2d>& st) {
+  double a = 0;
+  for (size_t i = 0; i < st.size(); ++i) {
+    const Eigen::Vector2d& p = st[i];
+    const Eigen::Vector2d& q = st[(i + 1) % st.size()];
+    a += p.x() * q.y() - q.x() * p.y();
+  }
+  return 0.5 * a;
+}
+
+bool SegmentsCross(const Eigen::Vector2d& a, const Eigen::Vector2d& b, const Eigen::Vector2d& c,
+                   const Eigen::Vector2d& d) {
+  auto orient = [](const Eigen::Vector2d& p, const Eigen::Vector2d& q, const Eigen::Vector2d& r) {
+    const double v = (q - p).x() * (r - p).y() - (q - p).y() * (r - p).x();
+    return (v > 0) - (v < 0);
+  };
+  return orient(a, b, c) * orient(a, b, d) < 0 && orient(c, d, a) * orient(c, d, b) < 0;
+}
+
+// Proper crossings of non-adjacent edges, in the plane of the ring.
+bool SelfIntersects(const std::vector<Eigen::Vector3d>& closed_ring, const Eigen::Vector3d& normal) {
+  std::vector<Eigen::Vector3d> r = closed_ring;
+  if (IsClosedRing(r)) r.pop_back();
+  const size_t n = r.size();
+  if (n < 4) return false;
+  int drop = 0;
+  normal.cwiseAbs().maxCoeff(&drop);
+  const int a0 = (drop + 1) % 3, a1 = (drop + 2) % 3;
+  std::vector<Eigen::Vector2d> p;
+  for (const auto& x : r) p.emplace_back(x[a0] - r[0][a0], x[a1] - r[0][a1]);
+  for (size_t i = 0; i < n; ++i) {
+    for (size_t j = i + 2; j < n; ++j) {
+      if (i == 0 && j == n - 1) continue;
+      if (SegmentsCross(p[i], p[(i + 1) % n], p[j], p[(j + 1) % n])) return true;
+    }
+  }
+  return false;
+}
+
+double Planarity(const std::vector<Eigen::Vector3d>& ring, const Eigen::Vector3d& normal) {
+  if (ring.empty() || normal.norm() == 0) return 0;
+  Eigen::Vector3d c = Eigen::Vector3d::Zero();
+  for (const auto& x : ring) c += x - ring[0];
+  c = c / static_cast<double>(ring.size()) + ring[0];
+  double m = 0;
+  for (const auto& x : ring) m = std::max(m, std::abs((x - c).dot(normal)));
+  return m;
+}
+
+struct TextureCache {
+  std::map<std::string, std::shared_ptr<cv::Mat>> images;  // null: failed
+  std::map<std::string, std::string> failures;
+  std::shared_ptr<cv::Mat> Get(const std::string& path, std::string* why) {
+    auto it = images.find(path);
+    if (it == images.end()) {
+      std::shared_ptr<cv::Mat> img;
+      try {
+        if (!FileExists(path)) ThrowError("texture file not found: " + path);
+        img = std::make_shared<cv::Mat>(LoadImageRGB(path));
+      } catch (const Error& e) {
+        failures[path] = e.what();
+      }
+      it = images.emplace(path, img).first;
+    }
+    if (!it->second && why) *why = failures[path];
+    return it->second;
+  }
+};
+
+cv::Point ToFixed(const Eigen::Vector2d& p) {
+  // fillPoly with 8 fractional bits; pixel centres sit at integer positions.
+  return cv::Point(static_cast<int>(std::lround((p.x() - 0.5) * 256)),
+                   static_cast<int>(std::lround((p.y() - 0.5) * 256)));
+}
+
+nlohmann::json FacadeJson(const ExtractedFacade& f) {
+  return {{"name", f.name},
+          {"id", f.id},
+          {"surface_id", f.surface_id},
+          {"building_id", f.building_id},
+          {"type", f.type},
+          {"theme", f.theme},
+          {"model", f.model_file},
+          {"crs", f.crs},
+          {"texture", f.texture_path},
+          {"texture_size", {f.texture_width, f.texture_height}},
+          {"crop", {f.crop_x, f.crop_y, f.width, f.height}},
+          {"normal", {f.normal.x(), f.normal.y(), f.normal.z()}},
+          {"area_m2", f.area},
+          {"texture_coverage", f.texture_coverage},
+          {"crop_coverage", f.crop_coverage},
+          {"blank_fraction", f.blank_fraction},
+          {"residual_rms_m", f.residual_rms},
+          {"residual_max_m", f.residual_max},
+          {"planarity_m", f.planarity},
+          {"vertices", f.face.xyz.size()}};
+}
+
+}  // namespace
+
+double BlankFraction(const cv::Mat& rgb, const cv::Mat& mask) {
+  const int total = cv::countNonZero(mask);
+  if (total == 0) return 0.0;
+  cv::Mat lo, hi;
+  const cv::Mat k = cv::getStructuringElement(cv::MORPH_RECT, cv::Size(5, 5));
+  cv::erode(rgb, lo, k, cv::Point(-1, -1), 1, cv::BORDER_REPLICATE);
+  cv::dilate(rgb, hi, k, cv::Point(-1, -1), 1, cv::BORDER_REPLICATE);
+  cv::Mat range = hi - lo;
+  std::vector<cv::Mat> ch;
+  cv::split(range, ch);
+  cv::Mat max_range = cv::max(cv::max(ch[0], ch[1]), ch[2]);
+  cv::Mat uniform = (max_range <= 2) & mask;
+  cv::Mat labels, stats, centroids;
+  const int n = cv::connectedComponentsWithStats(uniform, labels, stats, centroids, 8, CV_32S);
+  const int min_region = std::max(64, static_cast<int>(std::ceil(0.01 * total)));
+  std::vector<uint8_t> large(n, 0);
+  for (int i = 1; i < n; ++i) large[i] = stats.at<int>(i, cv::CC_STAT_AREA) >= min_region;
+  int blank = 0;
+  for (int y = 0; y < rgb.rows; ++y) {
+    const cv::Vec3b* p = rgb.ptr<cv::Vec3b>(y);
+    const uint8_t* m = mask.ptr<uint8_t>(y);
+    const int* l = labels.ptr<int>(y);
+    for (int x = 0; x < rgb.cols; ++x) {
+      if (!m[x]) continue;
+      const cv::Vec3b c = p[x];
+      const bool black = c[0] == 0 && c[1] == 0 && c[2] == 0;
+      const bool white = c[0] == 255 && c[1] == 255 && c[2] == 255;
+      if (black || white || large[l[x]]) ++blank;
+    }
+  }
+  return static_cast<double>(blank) / total;
+}
+
+ExtractReport ExtractFacades(const std::vector<CityModel>& models, const ExtractOptions& options) {
+  const auto t0 = std::chrono::steady_clock::now();
+  ExtractReport report;
+  TextureCache cache;
+  std::set<std::string> used_names;
+  std::map<std::string, TexturedFace> coords;
+  auto skip = [&](const std::string& reason, const std::string& message) {
+    ++report.skipped[reason];
+    if (!message.empty()) {
+      report.warnings.push_back(message);
+      LogWarning(message);
+    }
+  };
+  for (const CityModel& model : models) {
+    for (const Surface& s : model.surfaces) {
+      ++report.surfaces;
+      ++report.surfaces_by_type[SurfaceTypeName(s.type)];
+      if (!TypeSelected(options.surfaces, s.type)) {
+        ++report.skipped["type"];
+        continue;
+      }
+      if (s.textures.empty()) {
+        ++report.skipped["untextured"];
+        continue;
+      }
+      for (const SurfaceTexture& tex : s.textures) {
+        if (!options.theme.empty() && tex.theme != options.theme) {
+          ++report.skipped["theme"];
+          continue;
+        }
+        ++report.textured;
+        const std::string where =
+            model.file + ": surface '" + s.id + "' (theme '" + tex.theme + "'): ";
+        const std::vector<Eigen::Vector3d>& ring = s.rings[0];
+        if (tex.st.empty() || tex.st[0].size() != ring.size()) {
+          skip("bad_st_count", where + std::to_string(tex.st.empty() ? 0 : tex.st[0].size()) +
+                                   " texture coordinates for " + std::to_string(ring.size()) +
+                                   " ring vertices");
+          continue;
+        }
+        bool in_range = true;
+        for (const auto& r : tex.st) {
+          for (const Eigen::Vector2d& p : r) {
+            in_range = in_range && p.allFinite() && p.minCoeff() >= -kStTolerance &&
+                       p.maxCoeff() <= 1 + kStTolerance;
+          }
+        }
+        if (!in_range) {
+          skip("st_out_of_range", where + "texture coordinates outside [0, 1] (wrapping "
+                                          "textures are not cropped)");
+          continue;
+        }
+        ExtractedFacade f;
+        f.id = s.id;
+        f.surface_id = s.surface_id;
+        f.building_id = s.building_id;
+        f.type = SurfaceTypeName(s.type);
+        f.theme = tex.theme;
+        f.model_file = model.file;
+        f.crs = model.crs;
+        f.texture_path = tex.image_path;
+        f.face.xyz = ClosedRing(ring);
+        f.face.st = tex.st[0];
+        if (!IsClosedRing(ring)) f.face.st.push_back(f.face.st.front());
+        f.area = RingArea(f.face.xyz);
+        for (size_t r = 1; r < s.rings.size(); ++r) f.area -= RingArea(ClosedRing(s.rings[r]));
+        f.normal = RingNormal(f.face.xyz);
+        if (!(f.area > kMinArea) || f.normal.norm() == 0) {
+          skip("zero_area", where + "zero-area ring (" + std::to_string(f.area) + " m^2)");
+          continue;
+        }
+        double st_area = std::abs(StArea(f.face.st));
+        for (size_t r = 1; r < tex.st.size(); ++r) {
+          if (tex.st[r].size() == s.rings[r].size()) st_area -= std::abs(StArea(tex.st[r]));
+        }
+        if (!(st_area > 1e-12)) {
+          skip("degenerate_st", where + "texture coordinates span no area");
+          continue;
+        }
+        f.planarity = Planarity(f.face.xyz, f.normal);
+        if (f.planarity > kPlanarityWarn) {
+          const std::string w = where + "non-planar ring (" + std::to_string(f.planarity) +
+                                " m off its plane)";
+          report.warnings.push_back(w);
+          LogWarning(w);
+        }
+        if (SelfIntersects(f.face.xyz, f.normal)) {
+          const std::string w = where + "self-intersecting ring";
+          report.warnings.push_back(w);
+          LogWarning(w);
+        }
+        if (f.area < options.min_area) {
+          ++report.skipped["small_area"];
+          continue;
+        }
+        std::string why;
+        std::shared_ptr<cv::Mat> image = cache.Get(tex.image_path, &why);
+        if (!image) {
+          skip("missing_texture", where + why);
+          continue;
+        }
+        const int W = image->cols, H = image->rows;
+        f.texture_width = W;
+        f.texture_height = H;
+        double u0 = INFINITY, u1 = -INFINITY, v0 = INFINITY, v1 = -INFINITY;
+        for (const Eigen::Vector2d& p : f.face.st) {
+          u0 = std::min(u0, p.x() * W);
+          u1 = std::max(u1, p.x() * W);
+          v0 = std::min(v0, (1 - p.y()) * H);
+          v1 = std::max(v1, (1 - p.y()) * H);
+        }
+        const int x0 = std::clamp(static_cast<int>(std::floor(u0 + kPixelEdgeTolerance)), 0, W - 1);
+        const int y0 = std::clamp(static_cast<int>(std::floor(v0 + kPixelEdgeTolerance)), 0, H - 1);
+        const int x1 = std::clamp(static_cast<int>(std::ceil(u1 - kPixelEdgeTolerance)), x0 + 1, W);
+        const int y1 = std::clamp(static_cast<int>(std::ceil(v1 - kPixelEdgeTolerance)), y0 + 1, H);
+        f.crop_x = x0;
+        f.crop_y = y0;
+        f.width = x1 - x0;
+        f.height = y1 - y0;
+        if (f.width < options.min_texture_px || f.height < options.min_texture_px) {
+          ++report.skipped["small_texture"];
+          continue;
+        }
+        // st of the crop: the same continuous image position, shifted and
+        // rescaled, so every world point keeps its texture content.
+        auto crop_st = [&](const Eigen::Vector2d& p) {
+          const double u = p.x() * W - x0, v = (1 - p.y()) * H - y0;
+          return Eigen::Vector2d(u / f.width, 1 - v / f.height);
+        };
+        auto crop_px = [&](const Eigen::Vector2d& p) {
+          return Eigen::Vector2d(p.x() * W - x0, (1 - p.y()) * H - y0);
+        };
+        for (Eigen::Vector2d& p : f.face.st) p = crop_st(p);
+        const cv::Mat crop = (*image)(cv::Rect(x0, y0, f.width, f.height));
+        cv::Mat mask = cv::Mat::zeros(f.height, f.width, CV_8U);
+        std::vector<cv::Point> poly;
+        for (const Eigen::Vector2d& p : tex.st[0]) poly.push_back(ToFixed(crop_px(p)));
+        cv::fillPoly(mask, std::vector<std::vector<cv::Point>>{poly}, 255, cv::LINE_8, 8);
+        for (size_t r = 1; r < tex.st.size(); ++r) {
+          if (tex.st[r].size() != s.rings[r].size() || tex.st[r].size() < 3) {
+            const std::string w = where + "interior ring " + std::to_string(r) +
+                                  " has no matching texture coordinates; not masked";
+            report.warnings.push_back(w);
+            LogWarning(w);
+            continue;
+          }
+          std::vector<cv::Point> hole;
+          for (const Eigen::Vector2d& p : tex.st[r]) hole.push_back(ToFixed(crop_px(p)));
+          cv::fillPoly(mask, std::vector<std::vector<cv::Point>>{hole}, 0, cv::LINE_8, 8);
+        }
+        f.crop_coverage = static_cast<double>(cv::countNonZero(mask)) / (f.width * f.height);
+        f.texture_coverage = st_area;
+        f.blank_fraction = BlankFraction(crop, mask);
+        if (f.blank_fraction > options.max_blank) {
+          ++report.skipped["blank"];
+          continue;
+        }
+        // Residuals from a local origin: the fit then runs on small numbers.
+        TexturedFace local = f.face;
+        for (Eigen::Vector3d& x : local.xyz) x -= f.face.xyz[0];
+        try {
+          const TextureMapping fit = TextureMapping::AffineFit(local);
+          f.residual_rms = fit.residual_rms();
+          f.residual_max = fit.residual_max();
+        } catch (const Error& e) {
+          skip("degenerate_st", where + e.what());
+          continue;
+        }
+        try {
+          TextureMapping::Seed(local);
+        } catch (const Error& e) {
+          const std::string w = where + "the seed texture mapping has no basis (" + e.what() + ")";
+          report.warnings.push_back(w);
+          LogWarning(w);
+        }
+        std::string base = Sanitize(s.id) + (tex.theme.empty() ? "" : "_" + Sanitize(tex.theme));
+        std::string name = base + ".png";
+        for (int k = 2; used_names.count(name); ++k) name = base + "_" + std::to_string(k) + ".png";
+        used_names.insert(name);
+        f.name = name;
+        f.face.name = name;
+        if (options.write_images) WriteImageRGB(JoinPath(options.out_dir, name), crop.clone());
+        coords[name] = f.face;
+        report.facades.push_back(std::move(f));
+        ++report.kept;
+      }
+    }
+  }
+  if (options.write_images) {
+    WriteFileAtomic(JoinPath(options.out_dir, "texture_coords.json"), FormatTextureCoords(coords));
+    nlohmann::json arr = nlohmann::json::array();
+    for (const ExtractedFacade& f : report.facades) arr.push_back(FacadeJson(f));
+    WriteFileAtomic(JoinPath(options.out_dir, "facades.json"), arr.dump(1) + "\n");
+  }
+  report.seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return report;
+}
+
+ExtractReport RunCitygmlExtract(const ExtractOptions& options) {
+  const auto t0 = std::chrono::steady_clock::now();
+  if (options.out_dir.empty() && options.write_images) {
+    ThrowError("citygml extract: no output folder (--out)");
+  }
+  static const std::set<std::string> kSurfaces = {"wall", "roof", "ground", "other", "all"};
+  if (!kSurfaces.count(options.surfaces)) {
+    ThrowError("citygml extract: --surfaces must be wall, roof, ground, other or all, not '" +
+               options.surfaces + "'");
+  }
+  if (!(options.max_blank >= 0 && options.max_blank <= 1)) {
+    ThrowError("citygml extract: --max-blank must lie in [0, 1]");
+  }
+  if (!options.target_crs.empty() && !IsKnownCrs(NormalizeCrsName(options.target_crs))) {
+    ThrowError("citygml extract: unknown target CRS '" + options.target_crs + "'");
+  }
+  if (options.models.empty()) ThrowError("citygml extract: no model files given");
+  if (options.write_images) CreateDirectories(options.out_dir);
+  std::vector<CityModel> models;
+  std::vector<std::string> errors, warnings;
+  for (const std::string& path : options.models) {
+    try {
+      CityModel m = ReadCityModel(path);
+      TransformModel(&m, options.target_crs, options.height_offset);
+      warnings.insert(warnings.end(), m.warnings.begin(), m.warnings.end());
+      models.push_back(std::move(m));
+    } catch (const Error& e) {
+      errors.push_back(e.what());
+      LogWarning(e.what());
+    }
+  }
+  ExtractReport report = ExtractFacades(models, options);
+  report.models_read = static_cast<int>(models.size());
+  report.errors = errors;
+  report.warnings.insert(report.warnings.begin(), warnings.begin(), warnings.end());
+  report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return report;
+}
+
+std::string ExtractReport::Format() const {
+  std::ostringstream o;
+  o << "citygml extract: " << models_read << " model(s) read";
+  if (!errors.empty()) o << ", " << errors.size() << " failed";
+  o << "; " << surfaces << " surfaces (";
+  bool first = true;
+  for (const auto& [t, n] : surfaces_by_type) {
+    o << (first ? "" : ", ") << t << " " << n;
+    first = false;
+  }
+  o << "); " << textured << " textured candidates; " << kept << " facades kept\n";
+  if (!skipped.empty()) {
+    o << "skipped:";
+    for (const auto& [reason, n] : skipped) o << " " << reason << "=" << n;
+    o << "\n";
+  }
+  if (!facades.empty()) {
+    double rms_max = 0, rms_sum = 0, max_max = 0;
+    for (const ExtractedFacade& f : facades) {
+      rms_max = std::max(rms_max, f.residual_rms);
+      max_max = std::max(max_max, f.residual_max);
+      rms_sum += f.residual_rms;
+    }
+    char buf[200];
+    std::snprintf(buf, sizeof(buf),
+                  "affine st->xyz residual: mean RMS %.4f m, worst RMS %.4f m, worst vertex %.4f m\n",
+                  rms_sum / facades.size(), rms_max, max_max);
+    o << buf;
+  }
+  for (const std::string& e : errors) o << "error: " << e << "\n";
+  const size_t kMaxWarnings = 20;
+  for (size_t i = 0; i < warnings.size() && i < kMaxWarnings; ++i) {
+    o << "warning: " << warnings[i] << "\n";
+  }
+  if (warnings.size() > kMaxWarnings) {
+    o << "(" << warnings.size() - kMaxWarnings << " more warnings)\n";
+  }
+  char buf[64];
+  std::snprintf(buf, sizeof(buf), "time: %.2f s\n", seconds);
+  o << buf;
+  return o.str();
+}
+
+}  // namespace citymatch
