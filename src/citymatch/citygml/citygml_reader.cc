@@ -245,14 +245,34 @@ CityModel ReadCityGml(const std::string& path) {
     city = citygml::load(stream, params, logger);
   } catch (const std::exception& e) {
     ThrowError(path + ": CityGML parser failed: " + e.what());
+  } catch (...) {
+    // Xerces exceptions do not derive from std::exception.
+    const auto errors = logger->errors();
+    ThrowError(path + ": malformed XML" + (errors.empty() ? "" : ": " + errors.front()));
   }
-  const std::vector<std::string> errors = logger->errors();
-  if (city == nullptr || !errors.empty()) {
-    std::string what = errors.empty() ? "no CityModel found" : errors.front();
-    if (errors.size() > 1) what += " (and " + std::to_string(errors.size() - 1) + " more errors)";
+  // libcitygml reports XML-level failures and also unsupported content
+  // (e.g. core:externalReference/informationSystem in TUM2TWIN files) as
+  // errors; only the former, or no model at all, make the file unusable.
+  std::vector<std::string> fatal, other;
+  for (const std::string& e : logger->errors()) {
+    const bool xml = e.rfind("SAXParser Exception", 0) == 0 || e.rfind("XML Exception", 0) == 0 ||
+                     e.rfind("Unexpected Exception", 0) == 0 || e.rfind("Could not", 0) == 0;
+    (xml ? fatal : other).push_back(e);
+  }
+  if (city == nullptr || !fatal.empty()) {
+    std::string what = fatal.empty() ? (other.empty() ? "no CityModel found" : other.front())
+                                     : fatal.front();
     ThrowError(path + ": malformed CityGML: " + what);
   }
-  for (const std::string& w : logger->warnings()) {
+  std::vector<std::string> messages = other;
+  for (const std::string& w : logger->warnings()) messages.push_back(w);
+  for (const std::string& w : messages) {
+    // ADE and other elements libcitygml does not model are skipped by
+    // design; listing each one would bury the real problems.
+    if (w.find("unknown node") != std::string::npos || w.find("Skipping element") != std::string::npos) {
+      LogDebug(path + ": " + w);
+      continue;
+    }
     model.warnings.push_back(path + ": " + w);
     LogWarning(path + ": " + w);
   }

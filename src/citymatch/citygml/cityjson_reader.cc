@@ -218,9 +218,10 @@ CityModel ReadCityJson(const std::string& path) {
       for (const json& g : obj["geometry"]) {
         const std::string type = g.value("type", "");
         int depth = -1;
-        if (type == "MultiSurface" || type == "CompositeSurface") depth = 0;
-        if (type == "Solid") depth = 1;
-        if (type == "MultiSolid" || type == "CompositeSolid") depth = 2;
+        // Array levels above the surfaces ([ring][vertex]).
+        if (type == "MultiSurface" || type == "CompositeSurface") depth = 1;
+        if (type == "Solid") depth = 2;
+        if (type == "MultiSolid" || type == "CompositeSolid") depth = 3;
         if (depth < 0) {
           if (type != "MultiPoint" && type != "MultiLineString") {
             reader.Warn(id, "geometry type '" + type + "' is not read");

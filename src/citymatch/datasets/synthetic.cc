@@ -12,6 +12,7 @@
 #include <set>
 #include <sstream>
 
+#include "citymatch/citygml/city_model.h"
 #include "citymatch/citygml/texture_mapping.h"
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
@@ -863,6 +864,119 @@ class FacadePainter {
   double window_w_ = 1.2, window_h_ = 1.6;
 };
 
+// ---------------------------------------------------------------------------
+// The procedural street as a textured city model, written the way producers
+// write them: one texture atlas shared by all street walls (shelf packed,
+// 2 px gaps, black fill), a CityGML 2.0 file with one ParameterizedTexture
+// targeting every textured polygon, and a CityJSON 2.0 file with the same
+// atlas (millimetre transform). Polygon ids follow the CityJSON reader's
+// "<object>_g<geometry>_s<surface>" scheme so both files give the same ids.
+
+struct ProceduralBuilding {
+  std::string id;
+  Eigen::Vector2d footprint[4];  // local; edge 0 is the textured street wall
+  double height = 0;
+  const cv::Mat* texture = nullptr;
+};
+
+void WriteProceduralModel(const std::string& out_dir, const Eigen::Vector3d& offset,
+                          const std::vector<ProceduralBuilding>& buildings) {
+  constexpr int kGap = 2, kMaxAtlasWidth = 4096;
+  std::vector<cv::Point> place(buildings.size());
+  int x = 0, y = 0, row_h = 0, atlas_w = 0;
+  for (size_t b = 0; b < buildings.size(); ++b) {
+    const cv::Mat& t = *buildings[b].texture;
+    if (x > 0 && x + t.cols > kMaxAtlasWidth) {
+      x = 0;
+      y += row_h + kGap;
+      row_h = 0;
+    }
+    place[b] = cv::Point(x, y);
+    x += t.cols + kGap;
+    row_h = std::max(row_h, t.rows);
+    atlas_w = std::max(atlas_w, x - kGap);
+  }
+  const int atlas_h = y + row_h;
+  cv::Mat atlas = cv::Mat::zeros(atlas_h, atlas_w, CV_8UC3);
+  for (size_t b = 0; b < buildings.size(); ++b) {
+    buildings[b].texture->copyTo(atlas(cv::Rect(place[b], buildings[b].texture->size())));
+  }
+  const std::string model_dir = JoinPath(out_dir, "model");
+  CreateDirectories(JoinPath(model_dir, "appearance"));
+  const std::string atlas_uri = "appearance/atlas_0.jpg";
+  WriteImageRGB(JoinPath(model_dir, atlas_uri), atlas);
+
+  CityModel model;
+  model.crs = "EPSG:25832";
+  model.srs_name = "EPSG:25832";
+  for (size_t b = 0; b < buildings.size(); ++b) {
+    const ProceduralBuilding& pb = buildings[b];
+    auto world = [&](const Eigen::Vector2d& p, double z) {
+      return Eigen::Vector3d(offset.x() + p.x(), offset.y() + p.y(), offset.z() + z);
+    };
+    std::vector<std::pair<SurfaceType, std::vector<Eigen::Vector3d>>> rings;
+    for (int k = 0; k < 4; ++k) {
+      const Eigen::Vector2d& a = pb.footprint[k];
+      const Eigen::Vector2d& c = pb.footprint[(k + 1) % 4];
+      rings.push_back({SurfaceType::kWall,
+                       {world(a, 0), world(c, 0), world(c, pb.height), world(a, pb.height)}});
+    }
+    std::vector<Eigen::Vector3d> roof, ground;
+    for (int k = 0; k < 4; ++k) roof.push_back(world(pb.footprint[k], pb.height));
+    for (int k = 3; k >= 0; --k) ground.push_back(world(pb.footprint[k], 0));
+    rings.push_back({SurfaceType::kRoof, roof});
+    rings.push_back({SurfaceType::kGround, ground});
+    for (size_t j = 0; j < rings.size(); ++j) {
+      Surface s;
+      s.id = pb.id + "_g0_s" + std::to_string(j);
+      s.surface_id = pb.id + "_" + SurfaceTypeName(rings[j].first) + std::to_string(j);
+      s.building_id = pb.id;
+      s.type = rings[j].first;
+      s.lod = 2;
+      s.rings.push_back(ClosedRing(rings[j].second));
+      s.ring_ids.push_back(s.id + "_0");
+      if (j == 0) {
+        // Corners of the texture's continuous image area inside the atlas;
+        // st rounded to float, which is what libcitygml keeps.
+        const cv::Mat& t = *pb.texture;
+        const double u0 = place[b].x, u1 = place[b].x + t.cols;
+        const double v0 = place[b].y, v1 = place[b].y + t.rows;
+        auto st = [&](double u, double v) {
+          return Eigen::Vector2d(static_cast<float>(u / atlas_w),
+                                 static_cast<float>(1.0 - v / atlas_h));
+        };
+        SurfaceTexture tex;
+        tex.theme = "rgbTexture";
+        tex.image_uri = atlas_uri;
+        tex.st.push_back({st(u0, v1), st(u1, v1), st(u1, v0), st(u0, v0), st(u0, v1)});
+        s.textures.push_back(tex);
+      }
+      model.surfaces.push_back(std::move(s));
+    }
+  }
+  WriteCityGml(model, JoinPath(model_dir, "procedural.gml"));
+  WriteCityJson(model, JoinPath(model_dir, "procedural.city.json"), 0.001, offset);
+}
+
+std::string FormatCameraLine(const std::string& image, const Eigen::Matrix3d& k,
+                             const Rigid3d& cam_from_world, int width, int height) {
+  std::string line = image;
+  char buf[40];
+  auto add = [&](double v) {
+    std::snprintf(buf, sizeof(buf), " %.17g", v);
+    line += buf;
+  };
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) add(k(r, c));
+  }
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) add(cam_from_world.rotation(r, c));
+  }
+  for (int r = 0; r < 3; ++r) add(cam_from_world.translation(r));
+  line += " " + std::to_string(width) + " " + std::to_string(height) + "\n";
+  return line;
+}
+
 }  // namespace
 
 // ---------------------------------------------------------------------------
@@ -1080,7 +1194,13 @@ SynthReport SynthesizeProcedural(const SynthProceduralOptions& options) {
     std::string rel_path;
     TexturedFace face;
     cv::Mat texture;
+    Eigen::Vector2d footprint[4];  // local, counter-clockwise seen from above
+    double height = 0;
   };
+  // Millimetre vertices, as city models store them: the CityGML and CityJSON
+  // copies of the scene (CityJSON quantises to its transform) then hold the
+  // very same coordinates as texture_coords.json.
+  auto mm = [](double v) { return std::round(v * 1000.0) / 1000.0; };
   std::vector<Building> buildings;
   double cursor[2] = {rng.Uniform(0, 3), rng.Uniform(0, 3)};
   double street_end = 0;
@@ -1099,15 +1219,22 @@ SynthReport SynthesizeProcedural(const SynthProceduralOptions& options) {
     WriteImageRGB(tex_path, tex);
     bld.texture = LoadImageRGB(tex_path);  // render from what readers will load
 
-    const double y = (side == 0 ? 1 : -1) * (8.0 + rng.Uniform(0, 1.0));
-    const double xa = cursor[side], xb = xa + design.Width();
+    const double y = mm((side == 0 ? 1 : -1) * (8.0 + rng.Uniform(0, 1.0)));
+    const double xa = mm(cursor[side]), xb = mm(xa + design.Width());
     cursor[side] = xb + rng.Uniform(0.0, 2.5);
     street_end = std::max(street_end, xb);
     // Seen from the street the wall's left end is west on the north side and
     // east on the south side.
     const double left = side == 0 ? xa : xb, right = side == 0 ? xb : xa;
-    const double h = design.Height();
+    const double h = mm(design.Height());
     const Eigen::Vector3d local[4] = {{left, y, 0}, {right, y, 0}, {right, y, h}, {left, y, h}};
+    // The box behind the street wall; edge 0 of the footprint is the wall.
+    const double depth = side == 0 ? 10.0 : -10.0;
+    bld.footprint[0] = {left, y};
+    bld.footprint[1] = {right, y};
+    bld.footprint[2] = {right, y + depth};
+    bld.footprint[3] = {left, y + depth};
+    bld.height = h;
     const Eigen::Vector2d st[4] = {{0, 0}, {1, 0}, {1, 1}, {0, 1}};
     for (int k = 0; k <= 4; ++k) {
       bld.face.xyz.push_back(offset + local[k % 4]);
@@ -1137,6 +1264,7 @@ SynthReport SynthesizeProcedural(const SynthProceduralOptions& options) {
   SynthReport report;
   std::vector<TumPair> out_pairs;
   std::map<std::string, TexturedFace> out_faces;
+  std::string cameras_text;
   Progress progress("synth --procedural", options.num_cameras);
   for (int c = 0; c < options.num_cameras; ++c) {
     progress.Update(c);
@@ -1188,6 +1316,7 @@ SynthReport SynthesizeProcedural(const SynthProceduralOptions& options) {
       if (!image_written) {
         WriteImageRGB(JoinPath(options.out_dir, name), res.image);
         image_written = true;
+        cameras_text += FormatCameraLine(name, k, cam_from_world, view.width, view.height);
       }
       TumPair p;
       p.facade_path = buildings[f].rel_path;
@@ -1208,6 +1337,22 @@ SynthReport SynthesizeProcedural(const SynthProceduralOptions& options) {
   // Every building's entry is written (a texture without a pair is harmless
   // and keeps facade/ and texture_coords.json consistent).
   for (const Building& b : buildings) out_faces[b.face.name] = b.face;
+  {
+    std::vector<ProceduralBuilding> model_buildings;
+    for (size_t b = 0; b < buildings.size(); ++b) {
+      ProceduralBuilding pb;
+      char id[64];
+      std::snprintf(id, sizeof(id), "synth_s%llu_bldg%02d",
+                    static_cast<unsigned long long>(options.seed), static_cast<int>(b));
+      pb.id = id;
+      for (int k = 0; k < 4; ++k) pb.footprint[k] = buildings[b].footprint[k];
+      pb.height = buildings[b].height;
+      pb.texture = &buildings[b].texture;
+      model_buildings.push_back(pb);
+    }
+    WriteProceduralModel(options.out_dir, offset, model_buildings);
+  }
+  WriteFileAtomic(JoinPath(options.out_dir, "cameras.txt"), cameras_text);
   WriteFileAtomic(JoinPath(options.out_dir, "texture_coords.json"), FormatTextureCoords(out_faces));
   WriteFileAtomic(JoinPath(options.out_dir, "pairs.txt"), FormatTumPairs(out_pairs));
   LogInfo("synth --procedural: wrote " + std::to_string(report.written) + " pairs to " +
