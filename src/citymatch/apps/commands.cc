@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <iostream>
 
+#include "citymatch/citygml/extract.h"
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
 #include "citymatch/core/log.h"
@@ -332,6 +333,35 @@ int RunCli(int argc, char** argv) {
                     "skip pairs whose facade covers less than this fraction of the image")
       ->capture_default_str();
 
+  // citygml extract
+  CLI::App* citygml = app.add_subcommand("citygml", "read textured city models");
+  citygml->require_subcommand(1);
+  ExtractOptions ex;
+  CLI::App* extract = citygml->add_subcommand(
+      "extract",
+      "write one facade image per textured surface + texture_coords.json + facades.json");
+  extract->add_option("models", ex.models, "CityGML (.gml, .xml) or CityJSON (.json) files")
+      ->required();
+  extract->add_option("--out", ex.out_dir, "output folder (a facades folder in the seed layout)")
+      ->required();
+  extract->add_option("--theme", ex.theme, "appearance theme (default: every theme)");
+  extract->add_option("--surfaces", ex.surfaces, "wall, roof, ground, other or all")
+      ->check(CLI::IsMember({"wall", "roof", "ground", "other", "all"}))
+      ->capture_default_str();
+  extract->add_option("--min-texture-px", ex.min_texture_px,
+                      "skip crops narrower or lower than N px")
+      ->capture_default_str();
+  extract->add_option("--min-area", ex.min_area, "skip surfaces smaller than M2 square metres")
+      ->capture_default_str();
+  extract->add_option("--max-blank", ex.max_blank,
+                      "skip surfaces whose texture is blank (black, white, uniform) above F")
+      ->capture_default_str();
+  extract->add_option("--target-crs", ex.target_crs,
+                      "transform every coordinate with PROJ, e.g. EPSG:25832 or EPSG:6677");
+  extract->add_option("--height-offset", ex.height_offset,
+                      "metres added to every height (height-system differences)")
+      ->capture_default_str();
+
   // compare
   CLI::App* compare = app.add_subcommand(
       "compare", "one table (and one error-curve plot) across the results of several evals");
@@ -365,6 +395,11 @@ int RunCli(int argc, char** argv) {
   if (eval_tum->parsed()) return RunEvalTum(tum, tum_out, tum_viz);
   if (eval_hp->parsed()) return RunEvalHPatches(hp, hp_out, hp_viz);
   if (eval_md->parsed()) return RunEvalMegaDepth(md, md_out, md_viz);
+  if (extract->parsed()) {
+    const ExtractReport report = RunCitygmlExtract(ex);
+    std::cout << report.Format();
+    return report.ok() ? 0 : 1;
+  }
   if (compare->parsed()) return RunCompare(compare_dirs, compare_format, compare_out, compare_plot);
   if (methods->parsed()) return RunMethods();
   if (synth->parsed()) {

@@ -443,13 +443,8 @@ std::string ExtractReport::Format() const {
     o << buf;
   }
   for (const std::string& e : errors) o << "error: " << e << "\n";
-  const size_t kMaxWarnings = 20;
-  for (size_t i = 0; i < warnings.size() && i < kMaxWarnings; ++i) {
-    o << "warning: " << warnings[i] << "\n";
-  }
-  if (warnings.size() > kMaxWarnings) {
-    o << "(" << warnings.size() - kMaxWarnings << " more warnings)\n";
-  }
+  // The warnings themselves went to the log as they arose.
+  if (!warnings.empty()) o << warnings.size() << " warning(s), see above\n";
   char buf[64];
   std::snprintf(buf, sizeof(buf), "time: %.2f s\n", seconds);
   o << buf;
