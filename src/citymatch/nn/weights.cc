@@ -1,0 +1,410 @@
+#include "citymatch/nn/weights.h"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <array>
+#include <cstdint>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <mutex>
+#include <sstream>
+
+#include "citymatch/core/error.h"
+
+namespace citymatch {
+namespace {
+
+namespace fs = std::filesystem;
+
+const char kMagicLeapLicence[] =
+    "MagicLeap SuperPoint/SuperGlue licence: non-commercial academic research only";
+
+std::vector<WeightInfo> BuildManifest() {
+  const std::string lightglue = "https://github.com/cvg/LightGlue/releases/download/v0.1_arxiv/";
+  const std::string aliked = "https://github.com/Shiaoming/ALIKED/raw/main/models/";
+  const std::string magicleap =
+      "https://github.com/magicleap/SuperGluePretrainedNetwork/raw/master/models/weights/";
+  const std::vector<std::string> lightglue_keys = {"posenc.Wr.weight"};
+  std::vector<WeightInfo> m;
+  m.push_back({"superpoint", "superpoint_v1.pth", magicleap + "superpoint_v1.pth", "",
+               kMagicLeapLicence, {"conv1a.weight", "convPb.weight", "convDb.bias"},
+               {{"superpoint_v1_approx.pth",
+                 "0d85aa47e4dbaf23e03b0f7b77d33c3b070312490c55cae59e96650ee42ef7f1",
+                 "approximate: detector head convPa/convPb dequantised from uint8, the rest fp32 "
+                 "copies; about 2/3 of keypoints identical, descriptors exact"}}});
+  m.push_back({"disk", "depth-save.pth",
+               "https://raw.githubusercontent.com/cvlab-epfl/disk/master/depth-save.pth", "",
+               "Apache-2.0", {}, {}});
+  // The two ALIKED files in ../shared/weights are byte-identical official
+  // copies, so their checksums are the official ones.
+  m.push_back({"aliked-n16", "aliked-n16.pth", aliked + "aliked-n16.pth",
+               "5be8704840ed662d9d8c561bf7279c222092674e7eb05fd0feab94899e9d82f2", "BSD-3-Clause",
+               {"block1.conv1.weight", "desc_head.sf_conv.weight"}, {}});
+  m.push_back({"aliked-n16rot", "aliked-n16rot.pth", aliked + "aliked-n16rot.pth", "",
+               "BSD-3-Clause", {"block1.conv1.weight", "desc_head.sf_conv.weight"}, {}});
+  m.push_back({"aliked-t16", "aliked-t16.pth", aliked + "aliked-t16.pth",
+               "56782336919db220144a884e710e2b6af13b3b8f8da15b915a239078ab471085", "BSD-3-Clause",
+               {"block1.conv1.weight", "desc_head.sf_conv.weight"}, {}});
+  m.push_back({"aliked-n32", "aliked-n32.pth", aliked + "aliked-n32.pth", "", "BSD-3-Clause",
+               {"block1.conv1.weight", "desc_head.sf_conv.weight"}, {}});
+  m.push_back({"xfeat", "xfeat.pt",
+               "https://github.com/verlab/accelerated_features/raw/main/weights/xfeat.pt", "",
+               "Apache-2.0", {"skip1.1.weight", "keypoint_head.3.bias"},
+               {{"xfeat.pt", "771c4ea4172249ff67c41534bf3e777bb849e9043cbe7e58174907f09371f354",
+                 "reconstructed from a BatchNorm-folded ONNX export: same function up to fp32 "
+                 "rounding, other tensor values; fine_matcher.* absent (no semi-dense "
+                 "refinement)"}}});
+  m.push_back(
+      {"lighterglue", "xfeat-lighterglue.pt",
+       "https://github.com/verlab/accelerated_features/raw/main/weights/xfeat-lighterglue.pt", "",
+       "Apache-2.0", {"matcher.input_proj.weight"},
+       {{"lighterglue_L3.pt", "566f4f37d8ca1523186e5763993307506656bbc3217cc9babff2b4f844f53035",
+         "partial: 3 of 6 layers (bit-exact from an ONNX export), no token confidence, no "
+         "extractor copy; use n_layers=3"}}});
+  m.push_back({"superpoint-lightglue", "superpoint_lightglue.pth",
+               lightglue + "superpoint_lightglue.pth", "", "Apache-2.0", lightglue_keys, {}});
+  m.push_back({"disk-lightglue", "disk_lightglue.pth", lightglue + "disk_lightglue.pth", "",
+               "Apache-2.0", lightglue_keys, {}});
+  m.push_back({"aliked-lightglue", "aliked_lightglue.pth", lightglue + "aliked_lightglue.pth", "",
+               "Apache-2.0", lightglue_keys, {}});
+  m.push_back({"superglue-outdoor", "superglue_outdoor.pth", magicleap + "superglue_outdoor.pth",
+               "", kMagicLeapLicence, {"bin_score", "final_proj.weight"}, {}});
+  m.push_back({"superglue-indoor", "superglue_indoor.pth", magicleap + "superglue_indoor.pth", "",
+               kMagicLeapLicence, {"bin_score", "final_proj.weight"}, {}});
+  // The official LoFTR release is a Google Drive folder that curl cannot
+  // fetch; kornia's mirror serves the same Lightning checkpoint.
+  m.push_back({"loftr-outdoor", "loftr_outdoor.ckpt",
+               "http://cmp.felk.cvut.cz/~mishkdmy/models/loftr_outdoor.ckpt", "", "Apache-2.0",
+               {"state_dict.matcher.backbone.conv1.weight"}, {}});
+  return m;
+}
+
+std::string& WeightsDirFlag() {
+  static std::string dir;
+  return dir;
+}
+
+// ---------------------------------------------------------------------------
+// SHA-256 (FIPS 180-4), kept here so checksums need no extra library.
+
+class Sha256 {
+ public:
+  void Update(const uint8_t* p, size_t n) {
+    total_ += n;
+    while (n > 0) {
+      const size_t take = std::min(n, size_t{64} - fill_);
+      std::copy(p, p + take, block_.begin() + fill_);
+      fill_ += take;
+      p += take;
+      n -= take;
+      if (fill_ == 64) {
+        Compress();
+        fill_ = 0;
+      }
+    }
+  }
+
+  std::string HexDigest() {
+    const uint64_t bits = total_ * 8;
+    const uint8_t one = 0x80, zero = 0;
+    Update(&one, 1);
+    while (fill_ != 56) Update(&zero, 1);
+    uint8_t len[8];
+    for (int k = 0; k < 8; ++k) len[k] = static_cast<uint8_t>(bits >> (56 - 8 * k));
+    Update(len, 8);
+    static const char* digits = "0123456789abcdef";
+    std::string out;
+    for (uint32_t w : h_) {
+      for (int k = 28; k >= 0; k -= 4) out += digits[(w >> k) & 15];
+    }
+    return out;
+  }
+
+ private:
+  static uint32_t Rotr(uint32_t x, int n) { return (x >> n) | (x << (32 - n)); }
+
+  void Compress() {
+    static const uint32_t k[64] = {
+        0x428a2f98, 0x71374491, 0xb5c0fbcf, 0xe9b5dba5, 0x3956c25b, 0x59f111f1, 0x923f82a4,
+        0xab1c5ed5, 0xd807aa98, 0x12835b01, 0x243185be, 0x550c7dc3, 0x72be5d74, 0x80deb1fe,
+        0x9bdc06a7, 0xc19bf174, 0xe49b69c1, 0xefbe4786, 0x0fc19dc6, 0x240ca1cc, 0x2de92c6f,
+        0x4a7484aa, 0x5cb0a9dc, 0x76f988da, 0x983e5152, 0xa831c66d, 0xb00327c8, 0xbf597fc7,
+        0xc6e00bf3, 0xd5a79147, 0x06ca6351, 0x14292967, 0x27b70a85, 0x2e1b2138, 0x4d2c6dfc,
+        0x53380d13, 0x650a7354, 0x766a0abb, 0x81c2c92e, 0x92722c85, 0xa2bfe8a1, 0xa81a664b,
+        0xc24b8b70, 0xc76c51a3, 0xd192e819, 0xd6990624, 0xf40e3585, 0x106aa070, 0x19a4c116,
+        0x1e376c08, 0x2748774c, 0x34b0bcb5, 0x391c0cb3, 0x4ed8aa4a, 0x5b9cca4f, 0x682e6ff3,
+        0x748f82ee, 0x78a5636f, 0x84c87814, 0x8cc70208, 0x90befffa, 0xa4506ceb, 0xbef9a3f7,
+        0xc67178f2};
+    uint32_t w[64];
+    for (int t = 0; t < 16; ++t) {
+      w[t] = (uint32_t{block_[4 * t]} << 24) | (uint32_t{block_[4 * t + 1]} << 16) |
+             (uint32_t{block_[4 * t + 2]} << 8) | uint32_t{block_[4 * t + 3]};
+    }
+    for (int t = 16; t < 64; ++t) {
+      const uint32_t s0 = Rotr(w[t - 15], 7) ^ Rotr(w[t - 15], 18) ^ (w[t - 15] >> 3);
+      const uint32_t s1 = Rotr(w[t - 2], 17) ^ Rotr(w[t - 2], 19) ^ (w[t - 2] >> 10);
+      w[t] = w[t - 16] + s0 + w[t - 7] + s1;
+    }
+    uint32_t a = h_[0], b = h_[1], c = h_[2], d = h_[3], e = h_[4], f = h_[5], g = h_[6],
+             h = h_[7];
+    for (int t = 0; t < 64; ++t) {
+      const uint32_t t1 = h + (Rotr(e, 6) ^ Rotr(e, 11) ^ Rotr(e, 25)) + ((e & f) ^ (~e & g)) +
+                          k[t] + w[t];
+      const uint32_t t2 = (Rotr(a, 2) ^ Rotr(a, 13) ^ Rotr(a, 22)) + ((a & b) ^ (a & c) ^ (b & c));
+      h = g;
+      g = f;
+      f = e;
+      e = d + t1;
+      d = c;
+      c = b;
+      b = a;
+      a = t1 + t2;
+    }
+    h_[0] += a;
+    h_[1] += b;
+    h_[2] += c;
+    h_[3] += d;
+    h_[4] += e;
+    h_[5] += f;
+    h_[6] += g;
+    h_[7] += h;
+  }
+
+  std::array<uint32_t, 8> h_ = {0x6a09e667, 0xbb67ae85, 0x3c6ef372, 0xa54ff53a,
+                                0x510e527f, 0x9b05688c, 0x1f83d9ab, 0x5be0cd19};
+  std::array<uint8_t, 64> block_{};
+  size_t fill_ = 0;
+  uint64_t total_ = 0;
+};
+
+// Checksums are cached by path, size and modification time: summaries ask
+// for them once per run and the files are megabytes.
+std::string CachedSha256(const std::string& path) {
+  static std::mutex mutex;
+  static std::map<std::string, std::pair<std::string, std::string>> cache;
+  std::error_code ec;
+  const auto stamp = std::to_string(fs::file_size(path, ec)) + ":" +
+                     std::to_string(fs::last_write_time(path, ec).time_since_epoch().count());
+  {
+    std::lock_guard<std::mutex> lock(mutex);
+    auto it = cache.find(path);
+    if (it != cache.end() && it->second.first == stamp) return it->second.second;
+  }
+  const std::string sha = Sha256File(path);
+  std::lock_guard<std::mutex> lock(mutex);
+  cache[path] = {stamp, sha};
+  return sha;
+}
+
+// Candidate file names of a model, the official one first.
+std::vector<std::string> FileNames(const WeightInfo& info) {
+  std::vector<std::string> names = {info.file};
+  for (const auto& r : info.reconstructions) {
+    if (r.file != info.file) names.push_back(r.file);
+  }
+  return names;
+}
+
+std::string FindFile(const WeightInfo& info) {
+  for (const std::string& dir : WeightSearchDirs()) {
+    for (const std::string& file : FileNames(info)) {
+      const fs::path p = fs::path(dir) / file;
+      std::error_code ec;
+      if (fs::is_regular_file(p, ec)) return p.string();
+    }
+  }
+  return "";
+}
+
+std::string ShellQuote(const std::string& s) {
+  std::string out = "'";
+  for (char c : s) {
+    if (c == '\'') out += "'\\''";
+    else out += c;
+  }
+  return out + "'";
+}
+
+}  // namespace
+
+const std::vector<WeightInfo>& WeightManifest() {
+  static const std::vector<WeightInfo> manifest = BuildManifest();
+  return manifest;
+}
+
+const WeightInfo& GetWeightInfo(const std::string& name) {
+  for (const WeightInfo& info : WeightManifest()) {
+    if (info.name == name) return info;
+  }
+  std::string known;
+  for (const WeightInfo& info : WeightManifest()) known += (known.empty() ? "" : ", ") + info.name;
+  ThrowError("unknown weights '" + name + "' (known: " + known + ")");
+}
+
+void SetWeightsDir(const std::string& dir) { WeightsDirFlag() = dir; }
+
+std::vector<std::string> WeightSearchDirs() {
+  std::vector<std::string> dirs;
+  if (!WeightsDirFlag().empty()) dirs.push_back(WeightsDirFlag());
+  const char* env = std::getenv("CITYMATCH_WEIGHTS");
+  if (env != nullptr && *env != '\0') dirs.push_back(env);
+  const char* home = std::getenv("HOME");
+  if (home != nullptr && *home != '\0') {
+    dirs.push_back((fs::path(home) / ".cache" / "citymatch" / "weights").string());
+  }
+  return dirs;
+}
+
+std::string ResolveWeights(const std::string& name) {
+  const WeightInfo& info = GetWeightInfo(name);
+  const std::string found = FindFile(info);
+  if (!found.empty()) return found;
+  std::string files = info.file;
+  for (size_t k = 1; k < FileNames(info).size(); ++k) {
+    files += " (or the known reconstruction " + FileNames(info)[k] + ")";
+  }
+  std::string dirs;
+  for (const std::string& d : WeightSearchDirs()) dirs += (dirs.empty() ? "" : ", ") + d;
+  ThrowError("weights for " + name + " missing: " + files + " is in none of [" + dirs +
+             "] (--weights-dir, $CITYMATCH_WEIGHTS, ~/.cache/citymatch/weights); download " +
+             info.url + " (citymatch weights fetch " + name + ")");
+}
+
+bool WeightsPresent(const std::string& name) { return !FindFile(GetWeightInfo(name)).empty(); }
+
+std::string Sha256Hex(const std::string& bytes) {
+  Sha256 sha;
+  sha.Update(reinterpret_cast<const uint8_t*>(bytes.data()), bytes.size());
+  return sha.HexDigest();
+}
+
+std::string Sha256File(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) ThrowInputError(path, 0, "cannot open for its checksum");
+  Sha256 sha;
+  std::vector<char> buf(1 << 20);
+  while (in) {
+    in.read(buf.data(), static_cast<std::streamsize>(buf.size()));
+    sha.Update(reinterpret_cast<const uint8_t*>(buf.data()), static_cast<size_t>(in.gcount()));
+  }
+  if (in.bad()) ThrowInputError(path, 0, "read error while computing its checksum");
+  return sha.HexDigest();
+}
+
+WeightStatus CheckWeights(const std::string& name) {
+  const WeightInfo& info = GetWeightInfo(name);
+  WeightStatus st;
+  st.name = name;
+  st.path = FindFile(info);
+  if (st.path.empty()) {
+    st.state = "missing";
+    st.fidelity = "missing";
+    return st;
+  }
+  st.sha256 = CachedSha256(st.path);
+  if (!info.sha256.empty() && st.sha256 == info.sha256) {
+    st.state = "ok";
+    st.fidelity = "official";
+    return st;
+  }
+  for (const auto& r : info.reconstructions) {
+    if (st.sha256 == r.sha256) {
+      st.state = "reconstruction";
+      st.reconstruction = true;
+      st.fidelity = "reconstruction (" + r.file + "): " + r.fidelity;
+      return st;
+    }
+  }
+  if (info.sha256.empty()) {
+    st.state = "unverified";
+    st.fidelity = "unverified (no official checksum recorded)";
+  } else {
+    st.state = "mismatch";
+    st.fidelity = "checksum mismatch";
+  }
+  return st;
+}
+
+std::string WeightsListTable() {
+  std::ostringstream out;
+  char line[512];
+  std::snprintf(line, sizeof(line), "%-22s %-15s %-28s %s\n", "name", "state", "file", "where");
+  out << line;
+  for (const WeightInfo& info : WeightManifest()) {
+    const WeightStatus st = CheckWeights(info.name);
+    const std::string file = st.path.empty() ? info.file : fs::path(st.path).filename().string();
+    const std::string where = st.path.empty() ? info.url : fs::path(st.path).parent_path().string();
+    std::snprintf(line, sizeof(line), "%-22s %-15s %-28s %s\n", info.name.c_str(),
+                  st.state.c_str(), file.c_str(), where.c_str());
+    out << line;
+  }
+  return out.str();
+}
+
+int WeightsVerify(std::string* report) {
+  int failures = 0;
+  std::ostringstream out;
+  for (const WeightInfo& info : WeightManifest()) {
+    const WeightStatus st = CheckWeights(info.name);
+    out << info.name << ": " << st.state;
+    if (!st.path.empty()) out << " " << st.path << " sha256 " << st.sha256;
+    if (st.state == "mismatch") {
+      ++failures;
+      out << " (expected " << info.sha256;
+      for (const auto& r : info.reconstructions) out << " or " << r.sha256 << " for " << r.file;
+      out << ")";
+    }
+    out << "\n";
+  }
+  if (report != nullptr) *report = out.str();
+  return failures == 0 ? 0 : 1;
+}
+
+void WeightsFetch(const std::string& name) {
+  const WeightInfo& info = GetWeightInfo(name);
+  const std::vector<std::string> dirs = WeightSearchDirs();
+  if (dirs.empty()) ThrowError("weights fetch: no weights folder (set --weights-dir or HOME)");
+  const fs::path dir = dirs.front();
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec) ThrowError("weights fetch: cannot create " + dir.string() + ": " + ec.message());
+  const fs::path target = dir / info.file;
+  // The partial download lives beside the target so the final rename is
+  // atomic (same file system) and readers never see half a file.
+  const fs::path tmp = dir / (info.file + ".part." + std::to_string(::getpid()));
+  const std::string cmd = "curl -fsSL --retry 2 --connect-timeout 20 -o " +
+                          ShellQuote(tmp.string()) + " " + ShellQuote(info.url) + " 2>&1";
+  const int rc = std::system(cmd.c_str());
+  if (rc != 0 || !fs::is_regular_file(tmp, ec)) {
+    fs::remove(tmp, ec);
+    ThrowError("weights fetch " + name + ": download of " + info.url + " failed (curl exit " +
+               std::to_string(rc) + "; no network or curl missing?). Download it by hand into " +
+               dir.string());
+  }
+  const std::string sha = Sha256File(tmp.string());
+  if (!info.sha256.empty() && sha != info.sha256) {
+    fs::remove(tmp, ec);
+    ThrowError("weights fetch " + name + ": checksum of " + info.url + " is " + sha +
+               ", expected " + info.sha256 + "; file discarded");
+  }
+  fs::rename(tmp, target, ec);
+  if (ec) {
+    fs::remove(tmp, ec);
+    ThrowError("weights fetch " + name + ": cannot move the download to " + target.string());
+  }
+}
+
+nlohmann::json WeightsSummaryEntry(const std::string& name) {
+  const WeightStatus st = CheckWeights(name);
+  return {{"name", name},
+          {"file", st.path.empty() ? "" : fs::path(st.path).filename().string()},
+          {"sha256", st.sha256},
+          {"reconstruction", st.reconstruction},
+          {"fidelity", st.fidelity}};
+}
+
+}  // namespace citymatch
