@@ -4,7 +4,6 @@
 #include <cstring>
 #include <fstream>
 #include <functional>
-#include <iterator>
 #include <memory>
 #include <sstream>
 #include <unordered_map>
@@ -45,10 +44,10 @@ struct Value {
   bool b = false;
   int64_t i = 0;
   double f = 0.0;
-  std::string s;  // str, bytes, big int bytes, global "module.name", storage key
-  std::vector<ValuePtr> items;                             // list, tuple, object args
-  std::vector<std::pair<ValuePtr, ValuePtr>> entries;      // dict (insertion order)
-  ValuePtr type;                                           // object class
+  std::string s;                // str, bytes, big int bytes, global "module.name", storage key
+  std::vector<ValuePtr> items;  // list, tuple, object args
+  std::vector<std::pair<ValuePtr, ValuePtr>> entries;  // dict (insertion order)
+  ValuePtr type;                                       // object class
   // Storage reference (kStorage) and tensor metadata (kTensor).
   torch::ScalarType dtype = torch::kFloat;
   int64_t numel = 0;
@@ -79,20 +78,34 @@ ValuePtr MakeStr(Kind kind, std::string s) {
 
 const char* KindName(Kind kind) {
   switch (kind) {
-    case Kind::kNone: return "None";
-    case Kind::kBool: return "bool";
-    case Kind::kInt: return "int";
-    case Kind::kBigInt: return "int";
-    case Kind::kFloat: return "float";
-    case Kind::kStr: return "str";
-    case Kind::kBytes: return "bytes";
-    case Kind::kList: return "list";
-    case Kind::kTuple: return "tuple";
-    case Kind::kDict: return "dict";
-    case Kind::kGlobal: return "class";
-    case Kind::kObject: return "object";
-    case Kind::kStorage: return "storage";
-    case Kind::kTensor: return "tensor";
+    case Kind::kNone:
+      return "None";
+    case Kind::kBool:
+      return "bool";
+    case Kind::kInt:
+      return "int";
+    case Kind::kBigInt:
+      return "int";
+    case Kind::kFloat:
+      return "float";
+    case Kind::kStr:
+      return "str";
+    case Kind::kBytes:
+      return "bytes";
+    case Kind::kList:
+      return "list";
+    case Kind::kTuple:
+      return "tuple";
+    case Kind::kDict:
+      return "dict";
+    case Kind::kGlobal:
+      return "class";
+    case Kind::kObject:
+      return "object";
+    case Kind::kStorage:
+      return "storage";
+    case Kind::kTensor:
+      return "tensor";
   }
   return "?";
 }
@@ -113,11 +126,11 @@ bool StorageDtype(std::string name, torch::ScalarType* dtype) {
   const std::string cuda = "torch.cuda.";
   if (name.compare(0, cuda.size(), cuda) == 0) name = "torch." + name.substr(cuda.size());
   static const std::unordered_map<std::string, torch::ScalarType> kTypes = {
-      {"torch.FloatStorage", torch::kFloat},      {"torch.DoubleStorage", torch::kDouble},
-      {"torch.HalfStorage", torch::kHalf},        {"torch.BFloat16Storage", torch::kBFloat16},
-      {"torch.LongStorage", torch::kLong},        {"torch.IntStorage", torch::kInt},
-      {"torch.ShortStorage", torch::kShort},      {"torch.CharStorage", torch::kChar},
-      {"torch.ByteStorage", torch::kByte},        {"torch.BoolStorage", torch::kBool},
+      {"torch.FloatStorage", torch::kFloat}, {"torch.DoubleStorage", torch::kDouble},
+      {"torch.HalfStorage", torch::kHalf},   {"torch.BFloat16Storage", torch::kBFloat16},
+      {"torch.LongStorage", torch::kLong},   {"torch.IntStorage", torch::kInt},
+      {"torch.ShortStorage", torch::kShort}, {"torch.CharStorage", torch::kChar},
+      {"torch.ByteStorage", torch::kByte},   {"torch.BoolStorage", torch::kBool},
   };
   auto it = kTypes.find(name);
   if (it == kTypes.end()) return false;
@@ -148,25 +161,52 @@ class Unpickler {
       const size_t op_pos = pos_;
       const uint8_t op = U8();
       switch (op) {
-        case 0x80: U8(); break;       // PROTO
-        case 0x95: Bytes(8); break;   // FRAME: frames need no special handling in memory
-        case '}': Push(Make(Kind::kDict)); break;
-        case ']': Push(Make(Kind::kList)); break;
-        case ')': Push(Make(Kind::kTuple)); break;
-        case 0x8f: Push(Make(Kind::kList)); break;  // EMPTY_SET, modelled as a list
-        case '(': marks_.push_back(stack_.size()); break;
-        case 'N': Push(Make(Kind::kNone)); break;
-        case 0x88: case 0x89: {  // NEWTRUE, NEWFALSE
+        case 0x80:
+          U8();
+          break;  // PROTO
+        case 0x95:
+          Bytes(8);
+          break;  // FRAME: frames need no special handling in memory
+        case '}':
+          Push(Make(Kind::kDict));
+          break;
+        case ']':
+          Push(Make(Kind::kList));
+          break;
+        case ')':
+          Push(Make(Kind::kTuple));
+          break;
+        case 0x8f:
+          Push(Make(Kind::kList));
+          break;  // EMPTY_SET, modelled as a list
+        case '(':
+          marks_.push_back(stack_.size());
+          break;
+        case 'N':
+          Push(Make(Kind::kNone));
+          break;
+        case 0x88:
+        case 0x89: {  // NEWTRUE, NEWFALSE
           auto v = Make(Kind::kBool);
           v->b = op == 0x88;
           Push(v);
           break;
         }
-        case 'J': Push(MakeInt(static_cast<int32_t>(Le(4)))); break;
-        case 'K': Push(MakeInt(Le(1))); break;
-        case 'M': Push(MakeInt(Le(2))); break;
-        case 0x8a: Long(Le(1)); break;  // LONG1
-        case 0x8b: Long(Le(4)); break;  // LONG4
+        case 'J':
+          Push(MakeInt(static_cast<int32_t>(Le(4))));
+          break;
+        case 'K':
+          Push(MakeInt(Le(1)));
+          break;
+        case 'M':
+          Push(MakeInt(Le(2)));
+          break;
+        case 0x8a:
+          Long(Le(1));
+          break;  // LONG1
+        case 0x8b:
+          Long(Le(4));
+          break;     // LONG4
         case 'G': {  // BINFLOAT, big-endian
           const uint8_t* p = Bytes(8);
           uint64_t bits = 0;
@@ -176,19 +216,45 @@ class Unpickler {
           Push(v);
           break;
         }
-        case 'X': Str(Kind::kStr, Le(4)); break;     // BINUNICODE
-        case 0x8c: Str(Kind::kStr, Le(1)); break;    // SHORT_BINUNICODE
-        case 0x8d: Str(Kind::kStr, Le(8)); break;    // BINUNICODE8
-        case 'T': Str(Kind::kStr, Le(4)); break;     // BINSTRING (protocol 1)
-        case 'U': Str(Kind::kStr, Le(1)); break;     // SHORT_BINSTRING
-        case 'B': Str(Kind::kBytes, Le(4)); break;   // BINBYTES
-        case 'C': Str(Kind::kBytes, Le(1)); break;   // SHORT_BINBYTES
-        case 0x8e: Str(Kind::kBytes, Le(8)); break;  // BINBYTES8
-        case 'q': memo_[Le(1)] = Top(); break;       // BINPUT
-        case 'r': memo_[Le(4)] = Top(); break;       // LONG_BINPUT
-        case 0x94: memo_[memo_.size()] = Top(); break;  // MEMOIZE
-        case 'h': Push(Memo(Le(1))); break;          // BINGET
-        case 'j': Push(Memo(Le(4))); break;          // LONG_BINGET
+        case 'X':
+          Str(Kind::kStr, Le(4));
+          break;  // BINUNICODE
+        case 0x8c:
+          Str(Kind::kStr, Le(1));
+          break;  // SHORT_BINUNICODE
+        case 0x8d:
+          Str(Kind::kStr, Le(8));
+          break;  // BINUNICODE8
+        case 'T':
+          Str(Kind::kStr, Le(4));
+          break;  // BINSTRING (protocol 1)
+        case 'U':
+          Str(Kind::kStr, Le(1));
+          break;  // SHORT_BINSTRING
+        case 'B':
+          Str(Kind::kBytes, Le(4));
+          break;  // BINBYTES
+        case 'C':
+          Str(Kind::kBytes, Le(1));
+          break;  // SHORT_BINBYTES
+        case 0x8e:
+          Str(Kind::kBytes, Le(8));
+          break;  // BINBYTES8
+        case 'q':
+          memo_[Le(1)] = Top();
+          break;  // BINPUT
+        case 'r':
+          memo_[Le(4)] = Top();
+          break;  // LONG_BINPUT
+        case 0x94:
+          memo_[memo_.size()] = Top();
+          break;  // MEMOIZE
+        case 'h':
+          Push(Memo(Le(1)));
+          break;  // BINGET
+        case 'j':
+          Push(Memo(Le(4)));
+          break;     // LONG_BINGET
         case 'c': {  // GLOBAL "module\nname\n"
           std::string module = Line();
           std::string name = Line();
@@ -197,7 +263,8 @@ class Unpickler {
         }
         case 0x93: {  // STACK_GLOBAL
           ValuePtr name = Pop(), module = Pop();
-          if (module->kind != Kind::kStr || name->kind != Kind::kStr) Fail("STACK_GLOBAL on non-strings");
+          if (module->kind != Kind::kStr || name->kind != Kind::kStr)
+            Fail("STACK_GLOBAL on non-strings");
           Push(MakeStr(Kind::kGlobal, module->s + "." + name->s));
           break;
         }
@@ -207,7 +274,9 @@ class Unpickler {
           Push(v);
           break;
         }
-        case 0x85: case 0x86: case 0x87: {  // TUPLE1..3
+        case 0x85:
+        case 0x86:
+        case 0x87: {  // TUPLE1..3
           auto v = Make(Kind::kTuple);
           const int n = op - 0x84;
           v->items.resize(n);
@@ -220,7 +289,8 @@ class Unpickler {
           Append(Top(), {item});
           break;
         }
-        case 'e': case 0x90: {  // APPENDS, ADDITEMS
+        case 'e':
+        case 0x90: {  // APPENDS, ADDITEMS
           std::vector<ValuePtr> items = PopMark();
           Append(Top(), items);
           break;
@@ -230,7 +300,9 @@ class Unpickler {
           SetItems(Top(), {key, value});
           break;
         }
-        case 'u': SetItems(Top(), PopMark()); break;  // SETITEMS then the target stays
+        case 'u':
+          SetItems(Top(), PopMark());
+          break;      // SETITEMS then the target stays
         case 0x91: {  // FROZENSET
           auto v = Make(Kind::kList);
           v->items = PopMark();
@@ -250,7 +322,7 @@ class Unpickler {
           break;
         }
         case 0x92: {  // NEWOBJ_EX
-          Pop();  // kwargs
+          Pop();      // kwargs
           ValuePtr args = Pop(), cls = Pop();
           if (args->kind != Kind::kTuple) Fail("NEWOBJ_EX with non-tuple arguments");
           Push(Reduce(cls, args->items));
@@ -267,10 +339,17 @@ class Unpickler {
           Push(persistent_(id));
           break;
         }
-        case '0': Pop(); break;  // POP
-        case '2': Push(Top()); break;  // DUP
-        case '1': PopMark(); break;  // POP_MARK
-        case '.': return Pop();  // STOP
+        case '0':
+          Pop();
+          break;  // POP
+        case '2':
+          Push(Top());
+          break;  // DUP
+        case '1':
+          PopMark();
+          break;  // POP_MARK
+        case '.':
+          return Pop();  // STOP
         default: {
           std::ostringstream what;
           what << "unsupported pickle opcode " << Hex(&op, 1) << " at byte " << op_pos;
@@ -289,8 +368,9 @@ class Unpickler {
   }
 
   const uint8_t* Bytes(uint64_t n) {
-    if (n > size_ - pos_) Fail("truncated pickle (needs " + std::to_string(n) + " bytes at " +
-                               std::to_string(pos_) + ", file has " + std::to_string(size_) + ")");
+    if (n > size_ - pos_)
+      Fail("truncated pickle (needs " + std::to_string(n) + " bytes at " + std::to_string(pos_) +
+           ", file has " + std::to_string(size_) + ")");
     const uint8_t* p = data_ + pos_;
     pos_ += n;
     return p;
@@ -432,7 +512,8 @@ class Unpickler {
       // OrderedDict(iterable of pairs) as some writers emit it.
       if (!args.empty() && args[0]->kind == Kind::kList) {
         for (const auto& pair : args[0]->items) {
-          if ((pair->kind == Kind::kTuple || pair->kind == Kind::kList) && pair->items.size() == 2) {
+          if ((pair->kind == Kind::kTuple || pair->kind == Kind::kList) &&
+              pair->items.size() == 2) {
             SetItems(d, pair->items);
           }
         }
@@ -510,8 +591,9 @@ torch::Tensor MakeStorage(const std::string& path, const uint8_t* p, uint64_t nb
                           torch::ScalarType dtype, const std::string& key) {
   const int64_t elem = static_cast<int64_t>(c10::elementSize(dtype));
   if (nbytes % elem != 0) {
-    ThrowInputError(path, 0, "storage " + key + " has " + std::to_string(nbytes) +
-                                 " bytes, not a multiple of " + std::to_string(elem));
+    ThrowInputError(path, 0,
+                    "storage " + key + " has " + std::to_string(nbytes) +
+                        " bytes, not a multiple of " + std::to_string(elem));
   }
   // Own the bytes: the file buffer is freed when reading ends.
   torch::Tensor t = torch::empty({static_cast<int64_t>(nbytes / elem)}, torch::dtype(dtype));
@@ -544,13 +626,15 @@ torch::Tensor Materialize(const std::string& path, const std::string& name, cons
         t.strides[d] > (int64_t{1} << 40)) {
       ThrowInputError(path, 0, "tensor " + name + " has a bad size or stride");
     }
-    if (t.sizes[d] == 0) empty = true;
-    else last += (t.sizes[d] - 1) * t.strides[d];
+    if (t.sizes[d] == 0)
+      empty = true;
+    else
+      last += (t.sizes[d] - 1) * t.strides[d];
   }
   if (t.offset < 0 || (!empty && last >= flat.numel())) {
-    ThrowInputError(path, 0, "tensor " + name + " reaches past its storage (" +
-                                 std::to_string(last + 1) + " > " + std::to_string(flat.numel()) +
-                                 " elements)");
+    ThrowInputError(path, 0,
+                    "tensor " + name + " reaches past its storage (" + std::to_string(last + 1) +
+                        " > " + std::to_string(flat.numel()) + " elements)");
   }
   if (empty) return torch::empty(t.sizes, torch::dtype(s.dtype));
   // A view into the shared storage, as torch.load gives it.
@@ -567,9 +651,12 @@ void Flatten(const std::string& path, const ValuePtr& v, const std::string& pref
   if (depth > 32) ThrowInputError(path, 0, "containers nested too deep (a cycle?)");
   for (const auto& [k, value] : v->entries) {
     std::string key;
-    if (k->kind == Kind::kStr) key = k->s;
-    else if (k->kind == Kind::kInt) key = std::to_string(k->i);
-    else continue;
+    if (k->kind == Kind::kStr)
+      key = k->s;
+    else if (k->kind == Kind::kInt)
+      key = std::to_string(k->i);
+    else
+      continue;
     if (depth == 0 && SkippedKey(key)) continue;
     if (value->kind == Kind::kTensor) {
       (*out)[prefix + key] = Materialize(path, prefix + key, *value, storages);
@@ -582,15 +669,17 @@ void Flatten(const std::string& path, const ValuePtr& v, const std::string& pref
 StateDict ToStateDict(const std::string& path, const ValuePtr& root, const StorageMap& storages) {
   if (root->kind == Kind::kObject) {
     const std::string cls = root->type && root->type->kind == Kind::kGlobal ? root->type->s : "?";
-    ThrowInputError(path, 0, "holds a pickled Python object of class " + cls +
-                                 " (a whole model?), not a state_dict");
+    ThrowInputError(
+        path, 0,
+        "holds a pickled Python object of class " + cls + " (a whole model?), not a state_dict");
   }
   if (root->kind == Kind::kTensor) {
     return {{"", Materialize(path, "", *root, storages)}};
   }
   if (root->kind != Kind::kDict) {
-    ThrowInputError(path, 0, std::string("top-level object is a ") + KindName(root->kind) +
-                                 ", not a state_dict");
+    ThrowInputError(
+        path, 0,
+        std::string("top-level object is a ") + KindName(root->kind) + ", not a state_dict");
   }
   StateDict out;
   Flatten(path, root, "", 0, storages, &out);
@@ -695,7 +784,8 @@ StateDict ReadZip(const std::string& path, const std::vector<uint8_t>& buf) {
   bool found = false;
   for (const auto& [name, e] : entries) {
     const std::string tail = "data.pkl";
-    if (name.size() >= tail.size() && name.compare(name.size() - tail.size(), tail.size(), tail) == 0 &&
+    if (name.size() >= tail.size() &&
+        name.compare(name.size() - tail.size(), tail.size(), tail) == 0 &&
         (!found || name.size() < prefix.size() + tail.size())) {
       prefix = name.substr(0, name.size() - tail.size());
       found = true;
@@ -704,7 +794,8 @@ StateDict ReadZip(const std::string& path, const std::vector<uint8_t>& buf) {
   if (!found) ThrowInputError(path, 0, "zip file without data.pkl: not a PyTorch checkpoint");
   auto bo = entries.find(prefix + "byteorder");
   if (bo != entries.end()) {
-    const std::string order(reinterpret_cast<const char*>(&buf[bo->second.offset]), bo->second.size);
+    const std::string order(reinterpret_cast<const char*>(&buf[bo->second.offset]),
+                            bo->second.size);
     if (order != "little") ThrowInputError(path, 0, "unsupported byte order " + order);
   }
   const ZipEntry pkl = entries.at(prefix + "data.pkl");
@@ -717,10 +808,12 @@ StateDict ReadZip(const std::string& path, const std::vector<uint8_t>& buf) {
     if (it == entries.end()) ThrowInputError(path, 0, "storage data/" + s->s + " missing");
     const int64_t elem = static_cast<int64_t>(c10::elementSize(s->dtype));
     if (static_cast<uint64_t>(s->numel) > it->second.size / elem) {
-      ThrowInputError(path, 0, "storage data/" + s->s + " is shorter than its " +
-                                   std::to_string(s->numel) + " elements");
+      ThrowInputError(path, 0,
+                      "storage data/" + s->s + " is shorter than its " + std::to_string(s->numel) +
+                          " elements");
     }
-    storages[s->s] = MakeStorage(path, buf.data() + it->second.offset, s->numel * elem, s->dtype, s->s);
+    storages[s->s] =
+        MakeStorage(path, buf.data() + it->second.offset, s->numel * elem, s->dtype, s->s);
     return s;
   });
   vm_ptr = &vm;
@@ -755,8 +848,9 @@ StateDict ReadLegacy(const std::string& path, const std::vector<uint8_t>& buf) {
   }
   ValuePtr version = run(no_persistent);
   if (version->kind != Kind::kInt || version->i != 1001) {
-    ThrowInputError(path, 0, "unsupported legacy protocol version " +
-                                 (version->kind == Kind::kInt ? std::to_string(version->i) : "?"));
+    ThrowInputError(path, 0,
+                    "unsupported legacy protocol version " +
+                        (version->kind == Kind::kInt ? std::to_string(version->i) : "?"));
   }
   ValuePtr sys_info = run(no_persistent);
   if (sys_info->kind == Kind::kDict) {
@@ -792,13 +886,14 @@ StateDict ReadLegacy(const std::string& path, const std::vector<uint8_t>& buf) {
     pos += 8;
     const uint64_t elem = c10::elementSize(ref.dtype);
     if (numel > (buf.size() - pos) / elem) {
-      ThrowInputError(path, 0, "truncated: storage " + k->s + " needs " +
-                                   std::to_string(numel * elem) + " bytes, " +
-                                   std::to_string(buf.size() - pos) + " left");
+      ThrowInputError(path, 0,
+                      "truncated: storage " + k->s + " needs " + std::to_string(numel * elem) +
+                          " bytes, " + std::to_string(buf.size() - pos) + " left");
     }
     if (ref.view_of.empty() && static_cast<uint64_t>(ref.numel) != numel) {
-      ThrowInputError(path, 0, "storage " + k->s + " holds " + std::to_string(numel) +
-                                   " elements, its header says " + std::to_string(ref.numel));
+      ThrowInputError(path, 0,
+                      "storage " + k->s + " holds " + std::to_string(numel) +
+                          " elements, its header says " + std::to_string(ref.numel));
     }
     storages[k->s] = MakeStorage(path, data + pos, numel * elem, ref.dtype, k->s);
     pos += numel * elem;
@@ -811,7 +906,14 @@ StateDict ReadLegacy(const std::string& path, const std::vector<uint8_t>& buf) {
 StateDict ReadCheckpoint(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) ThrowInputError(path, 0, "cannot open checkpoint");
-  std::vector<uint8_t> buf((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  in.seekg(0, std::ios::end);
+  const std::streamoff length = in.tellg();
+  in.seekg(0, std::ios::beg);
+  if (length < 0) ThrowInputError(path, 0, "cannot read checkpoint");
+  std::vector<uint8_t> buf(static_cast<size_t>(length));
+  if (length > 0 && !in.read(reinterpret_cast<char*>(buf.data()), length)) {
+    ThrowInputError(path, 0, "read error");
+  }
   if (buf.size() < 4) ThrowInputError(path, 0, "file too short for a PyTorch checkpoint");
   if (ReadLe(buf.data(), 4) == 0x04034b50) return ReadZip(path, buf);
   if (buf[0] == 0x80 && buf[1] >= 2 && buf[1] <= 5) return ReadLegacy(path, buf);

@@ -33,15 +33,24 @@ const nlohmann::json& Expected() {
 
 std::string DtypeName(torch::ScalarType t) {
   switch (t) {
-    case torch::kFloat: return "float32";
-    case torch::kDouble: return "float64";
-    case torch::kHalf: return "float16";
-    case torch::kBFloat16: return "bfloat16";
-    case torch::kLong: return "int64";
-    case torch::kInt: return "int32";
-    case torch::kByte: return "uint8";
-    case torch::kBool: return "bool";
-    default: return "other";
+    case torch::kFloat:
+      return "float32";
+    case torch::kDouble:
+      return "float64";
+    case torch::kHalf:
+      return "float16";
+    case torch::kBFloat16:
+      return "bfloat16";
+    case torch::kLong:
+      return "int64";
+    case torch::kInt:
+      return "int32";
+    case torch::kByte:
+      return "uint8";
+    case torch::kBool:
+      return "bool";
+    default:
+      return "other";
   }
 }
 
@@ -107,7 +116,8 @@ TEST(Checkpoint, SubDictStripsPrefix) {
   ASSERT_EQ(matcher.size(), 2u);
   EXPECT_TRUE(matcher.count("proj.weight"));
   EXPECT_TRUE(SubDict(sd, "nothing.").empty());
-  const StateDict nested = SubDict(ReadCheckpoint(TestDataDir() + "/nested_legacy.pth"), "extractor.");
+  const StateDict nested =
+      SubDict(ReadCheckpoint(TestDataDir() + "/nested_legacy.pth"), "extractor.");
   EXPECT_TRUE(nested.count("conv.weight"));
 }
 

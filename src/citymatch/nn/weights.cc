@@ -30,56 +30,117 @@ std::vector<WeightInfo> BuildManifest() {
       "https://github.com/magicleap/SuperGluePretrainedNetwork/raw/master/models/weights/";
   const std::vector<std::string> lightglue_keys = {"posenc.Wr.weight"};
   std::vector<WeightInfo> m;
-  m.push_back({"superpoint", "superpoint_v1.pth", magicleap + "superpoint_v1.pth", "",
-               kMagicLeapLicence, {"conv1a.weight", "convPb.weight", "convDb.bias"},
+  m.push_back({"superpoint",
+               "superpoint_v1.pth",
+               magicleap + "superpoint_v1.pth",
+               "",
+               kMagicLeapLicence,
+               {"conv1a.weight", "convPb.weight", "convDb.bias"},
                {{"superpoint_v1_approx.pth",
                  "0d85aa47e4dbaf23e03b0f7b77d33c3b070312490c55cae59e96650ee42ef7f1",
                  "approximate: detector head convPa/convPb dequantised from uint8, the rest fp32 "
                  "copies; about 2/3 of keypoints identical, descriptors exact"}}});
-  m.push_back({"disk", "depth-save.pth",
-               "https://raw.githubusercontent.com/cvlab-epfl/disk/master/depth-save.pth", "",
-               "Apache-2.0", {}, {}});
+  m.push_back({"disk",
+               "depth-save.pth",
+               "https://raw.githubusercontent.com/cvlab-epfl/disk/master/depth-save.pth",
+               "",
+               "Apache-2.0",
+               {},
+               {}});
   // The two ALIKED files in ../shared/weights are byte-identical official
   // copies, so their checksums are the official ones.
-  m.push_back({"aliked-n16", "aliked-n16.pth", aliked + "aliked-n16.pth",
-               "5be8704840ed662d9d8c561bf7279c222092674e7eb05fd0feab94899e9d82f2", "BSD-3-Clause",
-               {"block1.conv1.weight", "desc_head.sf_conv.weight"}, {}});
-  m.push_back({"aliked-n16rot", "aliked-n16rot.pth", aliked + "aliked-n16rot.pth", "",
-               "BSD-3-Clause", {"block1.conv1.weight", "desc_head.sf_conv.weight"}, {}});
-  m.push_back({"aliked-t16", "aliked-t16.pth", aliked + "aliked-t16.pth",
-               "56782336919db220144a884e710e2b6af13b3b8f8da15b915a239078ab471085", "BSD-3-Clause",
-               {"block1.conv1.weight", "desc_head.sf_conv.weight"}, {}});
-  m.push_back({"aliked-n32", "aliked-n32.pth", aliked + "aliked-n32.pth", "", "BSD-3-Clause",
-               {"block1.conv1.weight", "desc_head.sf_conv.weight"}, {}});
-  m.push_back({"xfeat", "xfeat.pt",
-               "https://github.com/verlab/accelerated_features/raw/main/weights/xfeat.pt", "",
-               "Apache-2.0", {"skip1.1.weight", "keypoint_head.3.bias"},
+  m.push_back({"aliked-n16",
+               "aliked-n16.pth",
+               aliked + "aliked-n16.pth",
+               "5be8704840ed662d9d8c561bf7279c222092674e7eb05fd0feab94899e9d82f2",
+               "BSD-3-Clause",
+               {"block1.conv1.weight", "desc_head.sf_conv.weight"},
+               {}});
+  m.push_back({"aliked-n16rot",
+               "aliked-n16rot.pth",
+               aliked + "aliked-n16rot.pth",
+               "",
+               "BSD-3-Clause",
+               {"block1.conv1.weight", "desc_head.sf_conv.weight"},
+               {}});
+  m.push_back({"aliked-t16",
+               "aliked-t16.pth",
+               aliked + "aliked-t16.pth",
+               "56782336919db220144a884e710e2b6af13b3b8f8da15b915a239078ab471085",
+               "BSD-3-Clause",
+               {"block1.conv1.weight", "desc_head.sf_conv.weight"},
+               {}});
+  m.push_back({"aliked-n32",
+               "aliked-n32.pth",
+               aliked + "aliked-n32.pth",
+               "",
+               "BSD-3-Clause",
+               {"block1.conv1.weight", "desc_head.sf_conv.weight"},
+               {}});
+  m.push_back({"xfeat",
+               "xfeat.pt",
+               "https://github.com/verlab/accelerated_features/raw/main/weights/xfeat.pt",
+               "",
+               "Apache-2.0",
+               {"skip1.1.weight", "keypoint_head.3.bias"},
                {{"xfeat.pt", "771c4ea4172249ff67c41534bf3e777bb849e9043cbe7e58174907f09371f354",
                  "reconstructed from a BatchNorm-folded ONNX export: same function up to fp32 "
                  "rounding, other tensor values; fine_matcher.* absent (no semi-dense "
                  "refinement)"}}});
   m.push_back(
-      {"lighterglue", "xfeat-lighterglue.pt",
-       "https://github.com/verlab/accelerated_features/raw/main/weights/xfeat-lighterglue.pt", "",
-       "Apache-2.0", {"matcher.input_proj.weight"},
+      {"lighterglue",
+       "xfeat-lighterglue.pt",
+       "https://github.com/verlab/accelerated_features/raw/main/weights/xfeat-lighterglue.pt",
+       "",
+       "Apache-2.0",
+       {"matcher.input_proj.weight"},
        {{"lighterglue_L3.pt", "566f4f37d8ca1523186e5763993307506656bbc3217cc9babff2b4f844f53035",
          "partial: 3 of 6 layers (bit-exact from an ONNX export), no token confidence, no "
          "extractor copy; use n_layers=3"}}});
-  m.push_back({"superpoint-lightglue", "superpoint_lightglue.pth",
-               lightglue + "superpoint_lightglue.pth", "", "Apache-2.0", lightglue_keys, {}});
-  m.push_back({"disk-lightglue", "disk_lightglue.pth", lightglue + "disk_lightglue.pth", "",
-               "Apache-2.0", lightglue_keys, {}});
-  m.push_back({"aliked-lightglue", "aliked_lightglue.pth", lightglue + "aliked_lightglue.pth", "",
-               "Apache-2.0", lightglue_keys, {}});
-  m.push_back({"superglue-outdoor", "superglue_outdoor.pth", magicleap + "superglue_outdoor.pth",
-               "", kMagicLeapLicence, {"bin_score", "final_proj.weight"}, {}});
-  m.push_back({"superglue-indoor", "superglue_indoor.pth", magicleap + "superglue_indoor.pth", "",
-               kMagicLeapLicence, {"bin_score", "final_proj.weight"}, {}});
+  m.push_back({"superpoint-lightglue",
+               "superpoint_lightglue.pth",
+               lightglue + "superpoint_lightglue.pth",
+               "",
+               "Apache-2.0",
+               lightglue_keys,
+               {}});
+  m.push_back({"disk-lightglue",
+               "disk_lightglue.pth",
+               lightglue + "disk_lightglue.pth",
+               "",
+               "Apache-2.0",
+               lightglue_keys,
+               {}});
+  m.push_back({"aliked-lightglue",
+               "aliked_lightglue.pth",
+               lightglue + "aliked_lightglue.pth",
+               "",
+               "Apache-2.0",
+               lightglue_keys,
+               {}});
+  m.push_back({"superglue-outdoor",
+               "superglue_outdoor.pth",
+               magicleap + "superglue_outdoor.pth",
+               "",
+               kMagicLeapLicence,
+               {"bin_score", "final_proj.weight"},
+               {}});
+  m.push_back({"superglue-indoor",
+               "superglue_indoor.pth",
+               magicleap + "superglue_indoor.pth",
+               "",
+               kMagicLeapLicence,
+               {"bin_score", "final_proj.weight"},
+               {}});
   // The official LoFTR release is a Google Drive folder that curl cannot
   // fetch; kornia's mirror serves the same Lightning checkpoint.
-  m.push_back({"loftr-outdoor", "loftr_outdoor.ckpt",
-               "http://cmp.felk.cvut.cz/~mishkdmy/models/loftr_outdoor.ckpt", "", "Apache-2.0",
-               {"state_dict.matcher.backbone.conv1.weight"}, {}});
+  m.push_back({"loftr-outdoor",
+               "loftr_outdoor.ckpt",
+               "http://cmp.felk.cvut.cz/~mishkdmy/models/loftr_outdoor.ckpt",
+               "",
+               "Apache-2.0",
+               {"state_dict.matcher.backbone.conv1.weight"},
+               {}});
   return m;
 }
 
@@ -149,11 +210,10 @@ class Sha256 {
       const uint32_t s1 = Rotr(w[t - 2], 17) ^ Rotr(w[t - 2], 19) ^ (w[t - 2] >> 10);
       w[t] = w[t - 16] + s0 + w[t - 7] + s1;
     }
-    uint32_t a = h_[0], b = h_[1], c = h_[2], d = h_[3], e = h_[4], f = h_[5], g = h_[6],
-             h = h_[7];
+    uint32_t a = h_[0], b = h_[1], c = h_[2], d = h_[3], e = h_[4], f = h_[5], g = h_[6], h = h_[7];
     for (int t = 0; t < 64; ++t) {
-      const uint32_t t1 = h + (Rotr(e, 6) ^ Rotr(e, 11) ^ Rotr(e, 25)) + ((e & f) ^ (~e & g)) +
-                          k[t] + w[t];
+      const uint32_t t1 =
+          h + (Rotr(e, 6) ^ Rotr(e, 11) ^ Rotr(e, 25)) + ((e & f) ^ (~e & g)) + k[t] + w[t];
       const uint32_t t2 = (Rotr(a, 2) ^ Rotr(a, 13) ^ Rotr(a, 22)) + ((a & b) ^ (a & c) ^ (b & c));
       h = g;
       g = f;
@@ -223,8 +283,10 @@ std::string FindFile(const WeightInfo& info) {
 std::string ShellQuote(const std::string& s) {
   std::string out = "'";
   for (char c : s) {
-    if (c == '\'') out += "'\\''";
-    else out += c;
+    if (c == '\'')
+      out += "'\\''";
+    else
+      out += c;
   }
   return out + "'";
 }
@@ -338,8 +400,8 @@ std::string WeightsListTable() {
     const WeightStatus st = CheckWeights(info.name);
     const std::string file = st.path.empty() ? info.file : fs::path(st.path).filename().string();
     const std::string where = st.path.empty() ? info.url : fs::path(st.path).parent_path().string();
-    std::snprintf(line, sizeof(line), "%-22s %-15s %-28s %s\n", info.name.c_str(),
-                  st.state.c_str(), file.c_str(), where.c_str());
+    std::snprintf(line, sizeof(line), "%-22s %-15s %-28s %s\n", info.name.c_str(), st.state.c_str(),
+                  file.c_str(), where.c_str());
     out << line;
   }
   return out.str();

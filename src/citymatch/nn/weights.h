@@ -16,12 +16,12 @@ struct KnownReconstruction {
 
 // One pretrained model of the manifest.
 struct WeightInfo {
-  std::string name;        // e.g. "superpoint", "disk-depth", "aliked-n16", "xfeat"
-  std::string file;        // file name looked up in the weights folders
-  std::string url;         // official download address
-  std::string sha256;      // of the official file ("" when unknown)
+  std::string name;    // e.g. "superpoint", "disk", "aliked-n16", "xfeat"
+  std::string file;    // file name looked up in the weights folders
+  std::string url;     // official download address
+  std::string sha256;  // of the official file ("" when unknown)
   std::string licence;
-  std::vector<std::string> expected_keys;  // a few keys a valid file must hold
+  std::vector<std::string> expected_keys;            // a few keys a valid file must hold
   std::vector<KnownReconstruction> reconstructions;  // looked up after `file`
 };
 

@@ -23,8 +23,9 @@ std::string SharedWeights() { return std::string(CITYMATCH_SHARED_DIR) + "/weigh
 class WeightsEnv : public ::testing::Test {
  protected:
   void SetUp() override {
-    root_ = fs::temp_directory_path() / ("citymatch_weights_" + std::to_string(::getpid()) + "_" +
-                                         ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    root_ = fs::temp_directory_path() /
+            ("citymatch_weights_" + std::to_string(::getpid()) + "_" +
+             ::testing::UnitTest::GetInstance()->current_test_info()->name());
     fs::remove_all(root_);
     for (const char* d : {"flag", "env", "home/.cache/citymatch/weights"}) {
       fs::create_directories(root_ / d);
@@ -48,8 +49,10 @@ class WeightsEnv : public ::testing::Test {
     *out = {v != nullptr, v != nullptr ? v : ""};
   }
   static void Restore(const char* name, const std::pair<bool, std::string>& v) {
-    if (v.first) setenv(name, v.second.c_str(), 1);
-    else unsetenv(name);
+    if (v.first)
+      setenv(name, v.second.c_str(), 1);
+    else
+      unsetenv(name);
   }
 
   fs::path Cache() const { return root_ / "home/.cache/citymatch/weights"; }
@@ -76,10 +79,10 @@ TEST(WeightManifest, IsComplete) {
       EXPECT_FALSE(r.fidelity.empty());
     }
   }
-  for (const char* n : {"superpoint", "disk", "aliked-n16", "aliked-n16rot", "aliked-t16",
-                        "aliked-n32", "xfeat", "lighterglue", "superpoint-lightglue",
-                        "disk-lightglue", "aliked-lightglue", "superglue-outdoor",
-                        "superglue-indoor", "loftr-outdoor"}) {
+  for (const char* n :
+       {"superpoint", "disk", "aliked-n16", "aliked-n16rot", "aliked-t16", "aliked-n32", "xfeat",
+        "lighterglue", "superpoint-lightglue", "disk-lightglue", "aliked-lightglue",
+        "superglue-outdoor", "superglue-indoor", "loftr-outdoor"}) {
     EXPECT_TRUE(names.count(n)) << n;
   }
   EXPECT_EQ(GetWeightInfo("superpoint").reconstructions.at(0).file, "superpoint_v1_approx.pth");
