@@ -20,6 +20,7 @@
 #include "citymatch/eval/megadepth_benchmark.h"
 #include "citymatch/eval/tum_benchmark.h"
 #include "citymatch/image/image.h"
+#include "citymatch/nn/weights.h"
 #include "citymatch/viz/error_curves.h"
 #include "citymatch/viz/match_image.h"
 #include "citymatch/viz/plot.h"
@@ -250,6 +251,10 @@ int RunCli(int argc, char** argv) {
   app.require_subcommand(1);
   bool quiet = false;
   app.add_flag("-q,--quiet", quiet, "only warnings and errors on stderr");
+  std::string weights_dir;
+  app.add_option("--weights-dir", weights_dir,
+                 "folder searched first for weight files (then $CITYMATCH_WEIGHTS, "
+                 "~/.cache/citymatch/weights)");
 
   // eval
   CLI::App* eval = app.add_subcommand("eval", "evaluate a method on a benchmark");
@@ -333,6 +338,19 @@ int RunCli(int argc, char** argv) {
                     "skip pairs whose facade covers less than this fraction of the image")
       ->capture_default_str();
 
+  // weights
+  CLI::App* weights = app.add_subcommand("weights", "pretrained weight files: list, verify, fetch");
+  weights->require_subcommand(1);
+  CLI::App* weights_list =
+      weights->add_subcommand("list", "every model: present / missing / checksum, and where");
+  CLI::App* weights_verify =
+      weights->add_subcommand("verify", "check the checksums of every present weight file");
+  CLI::App* weights_fetch = weights->add_subcommand(
+      "fetch", "download a model's official file (needs a network), verify it, store it");
+  std::string fetch_name;
+  weights_fetch->add_option("name", fetch_name, "model name (see `citymatch weights list`)")
+      ->required();
+
   // citygml extract
   CLI::App* citygml = app.add_subcommand("citygml", "read textured city models");
   citygml->require_subcommand(1);
@@ -391,10 +409,26 @@ int RunCli(int argc, char** argv) {
 
   CLI11_PARSE(app, argc, argv);
   if (quiet) SetLogLevel(LogLevel::kWarning);
+  if (!weights_dir.empty()) SetWeightsDir(weights_dir);
 
   if (eval_tum->parsed()) return RunEvalTum(tum, tum_out, tum_viz);
   if (eval_hp->parsed()) return RunEvalHPatches(hp, hp_out, hp_viz);
   if (eval_md->parsed()) return RunEvalMegaDepth(md, md_out, md_viz);
+  if (weights_list->parsed()) {
+    std::cout << WeightsListTable();
+    return 0;
+  }
+  if (weights_verify->parsed()) {
+    std::string report;
+    const int rc = WeightsVerify(&report);
+    std::cout << report;
+    return rc;
+  }
+  if (weights_fetch->parsed()) {
+    WeightsFetch(fetch_name);
+    std::cout << "stored " << ResolveWeights(fetch_name) << "\n";
+    return 0;
+  }
   if (extract->parsed()) {
     const ExtractReport report = RunCitygmlExtract(ex);
     std::cout << report.Format();
