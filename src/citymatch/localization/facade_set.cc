@@ -1,0 +1,255 @@
+#include "citymatch/localization/facade_set.h"
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+
+#include "citymatch/core/error.h"
+#include "citymatch/core/file_util.h"
+#include "citymatch/datasets/tum_facade.h"
+
+namespace citymatch {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string FormatDouble(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof(buf), "%.17g", v);
+  return buf;
+}
+
+bool IsImageFile(const fs::path& p) {
+  std::string ext = p.extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), ::tolower);
+  return ext == ".jpg" || ext == ".jpeg" || ext == ".png" || ext == ".ppm" || ext == ".tif" ||
+         ext == ".tiff" || ext == ".bmp";
+}
+
+double ClosestOnSegment(const Eigen::Vector3d& a, const Eigen::Vector3d& b,
+                        const Eigen::Vector3d& p) {
+  const Eigen::Vector3d ab = b - a;
+  const double len2 = ab.squaredNorm();
+  const double f = len2 > 0 ? std::clamp((p - a).dot(ab) / len2, 0.0, 1.0) : 0.0;
+  return (a + f * ab - p).norm();
+}
+
+}  // namespace
+
+std::string FacadeSet::ImagePath(const std::string& name) const {
+  return JoinPath(root, RelativeImagePath(name));
+}
+
+std::string FacadeSet::RelativeImagePath(const std::string& name) const {
+  auto it = image_paths.find(name);
+  if (it == image_paths.end()) {
+    ThrowError(root + ": no texture image '" + name + "' below the facades folder");
+  }
+  return it->second;
+}
+
+FacadeSet LoadFacadeSet(const std::string& dir, bool require_images) {
+  FacadeSet set;
+  set.root = dir;
+  const std::string coords = JoinPath(dir, "texture_coords.json");
+  if (!FileExists(coords)) ThrowError(coords + ": not found (a facades folder needs it)");
+  set.faces = ReadTextureCoords(coords);
+  // Index the images below DIR by basename. Two files with one basename
+  // would make the texture ambiguous, so that is an error for a face that
+  // uses it.
+  std::map<std::string, std::vector<std::string>> found;
+  std::error_code ec;
+  for (auto it = fs::recursive_directory_iterator(dir, ec); !ec && it != fs::end(it);
+       it.increment(ec)) {
+    if (!it->is_regular_file() || !IsImageFile(it->path())) continue;
+    const std::string name = it->path().filename().string();
+    if (set.faces.count(name)) {
+      found[name].push_back(fs::relative(it->path(), dir).generic_string());
+    }
+  }
+  for (auto& [name, paths] : found) {
+    std::sort(paths.begin(), paths.end());
+    if (paths.size() > 1) {
+      ThrowError(dir + ": texture '" + name + "' is ambiguous: " + paths[0] + " and " + paths[1]);
+    }
+    set.image_paths[name] = paths[0];
+  }
+  if (require_images) {
+    for (const auto& [name, face] : set.faces) {
+      if (!set.image_paths.count(name)) {
+        ThrowError(coords + ": entry '" + name + "': no texture image of that name below " + dir);
+      }
+    }
+  }
+  const std::string extra = JoinPath(dir, "facades.json");
+  if (FileExists(extra)) {
+    try {
+      set.extra = nlohmann::json::parse(ReadFile(extra));
+    } catch (const nlohmann::json::exception& e) {
+      ThrowError(extra + ": malformed JSON: " + e.what());
+    }
+    if (!set.extra.is_object() && !set.extra.is_array()) {
+      ThrowError(extra + ": expected a JSON object or array");
+    }
+  }
+  return set;
+}
+
+std::vector<CameraListEntry> ReadCameraList(const std::string& file) {
+  if (!FileExists(file)) ThrowError(file + ": cameras file not found");
+  const std::vector<std::string> lines = SplitLines(ReadFile(file));
+  std::vector<CameraListEntry> out;
+  for (size_t li = 0; li < lines.size(); ++li) {
+    const int line = static_cast<int>(li) + 1;
+    const std::vector<std::string> tok = SplitWhitespace(lines[li]);
+    if (tok.empty() || tok[0][0] == '#') continue;
+    if (tok.size() != 24) {
+      ThrowInputError(file, line,
+                      "expected 24 fields `image_path K(9) R(9) t(3) width height`, got " +
+                          std::to_string(tok.size()));
+    }
+    double v[23];
+    for (int i = 0; i < 23; ++i) {
+      if (!ParseFiniteDouble(tok[i + 1], &v[i])) {
+        ThrowInputError(file, line, "field " + std::to_string(i + 2) + " '" + tok[i + 1] +
+                                        "' is not a finite number");
+      }
+    }
+    CameraListEntry e;
+    e.line = line;
+    e.image_path = tok[0];
+    for (int i = 0; i < 9; ++i) e.camera.K(i / 3, i % 3) = v[i];
+    for (int i = 0; i < 9; ++i) e.cam_from_world.rotation(i / 3, i % 3) = v[9 + i];
+    for (int i = 0; i < 3; ++i) e.cam_from_world.translation(i) = v[18 + i];
+    if (v[21] != std::floor(v[21]) || v[22] != std::floor(v[22]) || v[21] < 1 || v[22] < 1) {
+      ThrowInputError(file, line, "width and height must be positive integers");
+    }
+    e.camera.width = static_cast<int>(v[21]);
+    e.camera.height = static_cast<int>(v[22]);
+    if (!(e.camera.K(0, 0) > 0) || !(e.camera.K(1, 1) > 0) || e.camera.K(2, 2) != 1.0 ||
+        e.camera.K(1, 0) != 0 || e.camera.K(2, 0) != 0 || e.camera.K(2, 1) != 0) {
+      ThrowInputError(file, line, "K must be upper triangular with positive focal lengths and K22 = 1");
+    }
+    if (!IsRotation(e.cam_from_world.rotation)) {
+      ThrowInputError(file, line, "R is not a rotation matrix");
+    }
+    out.push_back(e);
+  }
+  return out;
+}
+
+std::string FormatCameraList(const std::vector<CameraListEntry>& cameras) {
+  std::string out;
+  for (const CameraListEntry& e : cameras) {
+    out += e.image_path;
+    for (int i = 0; i < 9; ++i) out += " " + FormatDouble(e.camera.K(i / 3, i % 3));
+    for (int i = 0; i < 9; ++i) out += " " + FormatDouble(e.cam_from_world.rotation(i / 3, i % 3));
+    for (int i = 0; i < 3; ++i) out += " " + FormatDouble(e.cam_from_world.translation(i));
+    out += " " + std::to_string(e.camera.width) + " " + std::to_string(e.camera.height) + "\n";
+  }
+  return out;
+}
+
+Camera ReadCameraJson(const std::string& file) {
+  if (!FileExists(file)) ThrowError(file + ": camera file not found");
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(ReadFile(file));
+  } catch (const nlohmann::json::exception& e) {
+    ThrowError(file + ": malformed JSON: " + e.what());
+  }
+  if (!j.is_object()) ThrowError(file + ": expected a JSON object with fx, fy, cx, cy, width, height");
+  auto number = [&](const char* key) {
+    if (!j.contains(key) || !j[key].is_number()) {
+      ThrowError(file + ": key '" + key + "' missing or not a number");
+    }
+    const double v = j[key].get<double>();
+    if (!std::isfinite(v)) ThrowError(file + ": key '" + key + "' is not finite");
+    return v;
+  };
+  Camera cam;
+  cam.K(0, 0) = number("fx");
+  cam.K(1, 1) = number("fy");
+  cam.K(0, 2) = number("cx");
+  cam.K(1, 2) = number("cy");
+  const double w = number("width"), h = number("height");
+  if (!(cam.K(0, 0) > 0) || !(cam.K(1, 1) > 0)) ThrowError(file + ": fx and fy must be positive");
+  if (w < 1 || h < 1 || w != std::floor(w) || h != std::floor(h)) {
+    ThrowError(file + ": width and height must be positive integers");
+  }
+  cam.width = static_cast<int>(w);
+  cam.height = static_cast<int>(h);
+  if (j.contains("distortion") && !j["distortion"].is_null()) {
+    const nlohmann::json& d = j["distortion"];
+    if (!d.is_array()) ThrowError(file + ": 'distortion' must be an array [k1, k2, p1, p2, ...]");
+    for (const auto& v : d) {
+      if (!v.is_number() || !std::isfinite(v.get<double>())) {
+        ThrowError(file + ": 'distortion' holds a non-number");
+      }
+      cam.distortion.push_back(v.get<double>());
+    }
+    const size_t n = cam.distortion.size();
+    if (n != 0 && n != 4 && n != 5 && n != 8) {
+      ThrowError(file + ": 'distortion' needs 4, 5 or 8 coefficients (OpenCV order), got " +
+                 std::to_string(n));
+    }
+    if (std::all_of(cam.distortion.begin(), cam.distortion.end(), [](double v) { return v == 0; })) {
+      cam.distortion.clear();
+    }
+  }
+  return cam;
+}
+
+std::vector<Eigen::Vector3d> OpenRing(const std::vector<Eigen::Vector3d>& ring) {
+  std::vector<Eigen::Vector3d> out = ring;
+  if (out.size() > 1 && out.front() == out.back()) out.pop_back();
+  return out;
+}
+
+Eigen::Vector3d RingCentroid(const std::vector<Eigen::Vector3d>& ring) {
+  const std::vector<Eigen::Vector3d> open = OpenRing(ring);
+  if (open.empty()) return Eigen::Vector3d::Zero();
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  for (const Eigen::Vector3d& x : open) sum += x - open[0];
+  return open[0] + sum / static_cast<double>(open.size());
+}
+
+bool InsidePolygon2d(const std::vector<Eigen::Vector2d>& poly, const Eigen::Vector2d& p) {
+  bool inside = false;
+  const size_t n = poly.size();
+  for (size_t i = 0, j = n - 1; i < n; j = i++) {
+    const Eigen::Vector2d& a = poly[i];
+    const Eigen::Vector2d& b = poly[j];
+    if ((a.y() > p.y()) != (b.y() > p.y()) &&
+        p.x() < (b.x() - a.x()) * (p.y() - a.y()) / (b.y() - a.y()) + a.x()) {
+      inside = !inside;
+    }
+  }
+  return inside;
+}
+
+double DistanceToPolygon(const std::vector<Eigen::Vector3d>& ring, const Eigen::Vector3d& p) {
+  const std::vector<Eigen::Vector3d> open = OpenRing(ring);
+  if (open.empty()) return std::numeric_limits<double>::infinity();
+  const Eigen::Vector3d o = open[0];
+  const Eigen::Vector3d n = RingNormal(open);
+  double best = std::numeric_limits<double>::infinity();
+  for (size_t i = 0; i < open.size(); ++i) {
+    best = std::min(best, ClosestOnSegment(open[i] - o, open[(i + 1) % open.size()] - o, p - o));
+  }
+  if (n.squaredNorm() == 0 || open.size() < 3) return best;
+  // Inside test in the plane: project onto two in-plane axes.
+  const Eigen::Vector3d ax = (open[1] - o).normalized();
+  const Eigen::Vector3d ay = n.cross(ax);
+  std::vector<Eigen::Vector2d> poly;
+  for (const Eigen::Vector3d& x : open) poly.emplace_back((x - o).dot(ax), (x - o).dot(ay));
+  const Eigen::Vector3d q = p - o;
+  if (InsidePolygon2d(poly, Eigen::Vector2d(q.dot(ax), q.dot(ay)))) {
+    best = std::min(best, std::abs(q.dot(n)));
+  }
+  return best;
+}
+
+}  // namespace citymatch

@@ -1,0 +1,67 @@
+#pragma once
+
+#include <map>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "citymatch/citygml/texture_mapping.h"
+#include "citymatch/geometry/camera.h"
+#include "citymatch/geometry/rigid3d.h"
+
+namespace citymatch {
+
+// A facades folder in the seed layout: DIR/texture_coords.json and the
+// texture images, found by basename anywhere below DIR (the seed keeps them
+// in DIR/facade/<street>/<building>/). DIR/facades.json, when present, may
+// add per-texture fields (surface id, normal, area, ...); it is optional and
+// only passed through.
+struct FacadeSet {
+  std::string root;
+  std::map<std::string, TexturedFace> faces;        // keyed by texture basename
+  std::map<std::string, std::string> image_paths;   // basename -> path relative to root
+  nlohmann::json extra = nlohmann::json::object();  // facades.json entries by basename
+
+  // Path of the texture image below root; Error naming the basename when the
+  // texture was not found.
+  std::string ImagePath(const std::string& name) const;
+  std::string RelativeImagePath(const std::string& name) const;
+};
+
+// Throws Error naming the file for a missing or malformed texture_coords.json
+// and, when `require_images`, for a face without a texture image below DIR.
+// A malformed facades.json is an error too (a half-read file must not
+// silently change the selection).
+FacadeSet LoadFacadeSet(const std::string& dir, bool require_images);
+
+// One camera of a cameras file: `image_path K(9) R(9) t(3) width height`,
+// K and R row-major, (R, t) = cam_from_world.
+struct CameraListEntry {
+  std::string image_path;
+  Camera camera;  // K, width, height (no distortion in this format)
+  Rigid3d cam_from_world;
+  int line = 0;   // 1-based line in the file
+};
+
+// Errors ("file:line: ...") for a wrong token count, unparsable or
+// non-finite numbers, R not a rotation, non-positive focal lengths or image
+// sizes. Empty lines and lines starting with '#' are skipped; CRLF accepted.
+std::vector<CameraListEntry> ReadCameraList(const std::string& file);
+// Full double precision, LF.
+std::string FormatCameraList(const std::vector<CameraListEntry>& cameras);
+
+// A CAM.json of `localize`: {"fx", "fy", "cx", "cy", "width", "height",
+// optional "distortion": [k1, k2, p1, p2[, k3...]]}. Errors name the file and
+// the missing or invalid key.
+Camera ReadCameraJson(const std::string& file);
+
+// Geometry helpers shared by pair selection and localization.
+// Open ring (closing vertex dropped).
+std::vector<Eigen::Vector3d> OpenRing(const std::vector<Eigen::Vector3d>& ring);
+// Distance from p to the closest point of the planar polygon.
+double DistanceToPolygon(const std::vector<Eigen::Vector3d>& ring, const Eigen::Vector3d& p);
+// Mean of the open ring's vertices (accumulated relative to vertex 0).
+Eigen::Vector3d RingCentroid(const std::vector<Eigen::Vector3d>& ring);
+bool InsidePolygon2d(const std::vector<Eigen::Vector2d>& poly, const Eigen::Vector2d& p);
+
+}  // namespace citymatch

@@ -1,0 +1,106 @@
+#pragma once
+
+#include <Eigen/Core>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "citymatch/geometry/camera.h"
+#include "citymatch/geometry/rigid3d.h"
+#include "citymatch/localization/facade_set.h"
+#include "citymatch/matching/method.h"
+
+namespace citymatch {
+
+struct LocalizeOptions {
+  std::string facades_dir;
+  std::string image_path;
+  std::string camera_file;  // CAM.json; empty: `camera` is used as given
+  Camera camera;
+  bool has_prior = false;
+  Eigen::Vector3d prior_position = Eigen::Vector3d::Zero();  // E N U, model CRS
+  double prior_radius_m = 20.0;
+  // Facades are candidates when their closest point is within
+  // prior_radius + candidate_range_m of the prior: the camera is somewhere
+  // in the prior ball and sees walls tens of metres away.
+  double candidate_range_m = 60.0;
+  std::string method = "sift+flann";
+  MethodOptions method_options;
+  std::string out_file;  // pose.json, written only for an accepted pose
+  std::string viz_file;  // matches of the facade with most inliers (also on failure)
+
+  // Pooled PnP + RANSAC.
+  double ransac_threshold_px = 8.0;
+  int ransac_iterations = 2000;
+  double ransac_confidence = 0.9999;
+  std::string estimator = "opencv";  // or "magsac"
+
+  // Acceptance (a pose failing any of these is not reported).
+  int min_inliers = 12;
+  // Smaller principal standard deviation of the inlier pixels, as a fraction
+  // of the image diagonal: rejects inliers in a tiny region or on one line.
+  double min_inlier_spread = 0.01;
+  double max_center_std_m = 5.0;     // largest per-axis std of the centre
+  double max_rotation_std_deg = 3.0;
+  double max_condition = 1e12;       // of the scaled J^T J
+
+  // Texture features may be cached on disk (empty: memory only).
+  std::string feature_cache_dir;
+  // Only for methods that need ground truth (the oracle, a sanity check).
+  const Rigid3d* ground_truth = nullptr;
+};
+
+struct FacadeLocalizeStats {
+  std::string name;
+  int matches = 0;          // correspondences inside the facade polygon
+  int inliers = 0;          // under the final pose
+};
+
+struct LocalizeResult {
+  bool success = false;
+  std::string reason;  // why not, when !success
+  Rigid3d cam_from_world;
+  Eigen::Vector3d center = Eigen::Vector3d::Zero();  // camera centre, model CRS
+  std::vector<FacadeLocalizeStats> facades;          // the candidates, in name order
+  int num_candidates = 0;
+  int num_correspondences = 0;
+  int num_inliers = 0;
+  double rmse_px = 0.0;  // inliers, final pose
+  // 6x6, parameters (rotation w in radians about the camera axes, left
+  // perturbation R = exp([w]x) R0; camera centre in metres, world axes);
+  // see estimation/absolute_pose_covariance.h.
+  Eigen::Matrix<double, 6, 6> covariance = Eigen::Matrix<double, 6, 6>::Zero();
+  Eigen::Vector3d center_std_m = Eigen::Vector3d::Zero();
+  Eigen::Vector3d rotation_std_deg = Eigen::Vector3d::Zero();
+  double condition = 0.0;
+  double seconds_extract = 0.0, seconds_match = 0.0, seconds_pose = 0.0, seconds_total = 0.0;
+
+  // {"success", "reason"} on failure (no pose fields at all); on success
+  // also cam_from_world {R (row-major 9), t}, center, inliers per facade,
+  // rmse_px, covariance (6x6 rows) with its parameter order, std devs.
+  nlohmann::json ToJson() const;
+};
+
+// The correspondences of one localization, pooled over facades.
+struct PooledCorrespondences {
+  std::vector<Eigen::Vector2d> points2d;  // camera image pixels
+  std::vector<Eigen::Vector3d> points3d;  // world, model CRS
+  std::vector<int> facade;                // index into the facade list
+};
+
+// Runs the pipeline. Bad inputs (missing files, malformed CAM.json, an
+// image whose size differs from the camera's) throw Error; an image that
+// cannot be localized returns success = false with the reason and no pose.
+LocalizeResult Localize(const LocalizeOptions& options);
+
+// The pose part alone: pooled PnP + RANSAC, refinement, covariance and the
+// acceptance tests. `facade_names[i]` names facade index i; `normals` and
+// `facade_points` (one ring point each) feed the in-front test, may be
+// empty to skip it.
+LocalizeResult LocalizeFromCorrespondences(const PooledCorrespondences& corr,
+                                           const std::vector<std::string>& facade_names,
+                                           const std::vector<Eigen::Vector3d>& normals,
+                                           const std::vector<Eigen::Vector3d>& facade_points,
+                                           const Camera& camera, const LocalizeOptions& options);
+
+}  // namespace citymatch

@@ -1,0 +1,284 @@
+#include "citymatch/localization/pair_selection.h"
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <opencv2/imgproc.hpp>
+
+#include "citymatch/core/error.h"
+#include "citymatch/core/file_util.h"
+#include "citymatch/core/log.h"
+
+namespace citymatch {
+namespace {
+
+std::vector<Eigen::Vector3d> ClipNearPlane(const std::vector<Eigen::Vector3d>& poly, double near_z) {
+  std::vector<Eigen::Vector3d> out;
+  const size_t n = poly.size();
+  for (size_t i = 0; i < n; ++i) {
+    const Eigen::Vector3d& a = poly[i];
+    const Eigen::Vector3d& b = poly[(i + 1) % n];
+    const bool a_in = a.z() > near_z, b_in = b.z() > near_z;
+    if (a_in) out.push_back(a);
+    if (a_in != b_in) out.push_back(a + (b - a) * ((near_z - a.z()) / (b.z() - a.z())));
+  }
+  return out;
+}
+
+// Sutherland-Hodgman against an axis-aligned box. Exact for a pinhole: the
+// projection of a near-clipped planar polygon is a polygon with straight
+// edges, so clipping after projection equals projecting the frustum clip.
+std::vector<Eigen::Vector2d> ClipToBox(std::vector<Eigen::Vector2d> poly, double x0, double y0,
+                                       double x1, double y1) {
+  for (int edge = 0; edge < 4 && !poly.empty(); ++edge) {
+    const int axis = edge / 2;
+    const double bound = edge == 0 ? x0 : edge == 1 ? x1 : edge == 2 ? y0 : y1;
+    const bool keep_above = edge % 2 == 0;
+    auto inside = [&](const Eigen::Vector2d& p) {
+      return keep_above ? p(axis) >= bound : p(axis) <= bound;
+    };
+    std::vector<Eigen::Vector2d> out;
+    for (size_t i = 0; i < poly.size(); ++i) {
+      const Eigen::Vector2d& a = poly[i];
+      const Eigen::Vector2d& b = poly[(i + 1) % poly.size()];
+      if (inside(a)) out.push_back(a);
+      if (inside(a) != inside(b)) {
+        const double f = (bound - a(axis)) / (b(axis) - a(axis));
+        out.push_back(a + (b - a) * f);
+      }
+    }
+    poly = std::move(out);
+  }
+  return poly;
+}
+
+double PolygonArea(const std::vector<Eigen::Vector2d>& poly) {
+  if (poly.size() < 3) return 0.0;
+  double a = 0;
+  for (size_t i = 0; i < poly.size(); ++i) {
+    const Eigen::Vector2d p = poly[i] - poly[0];
+    const Eigen::Vector2d q = poly[(i + 1) % poly.size()] - poly[0];
+    a += p.x() * q.y() - p.y() * q.x();
+  }
+  return std::abs(a) / 2;
+}
+
+// Camera coordinates of the open ring, computed relative to vertex 0 so the
+// 1e6 world magnitudes cancel exactly once.
+std::vector<Eigen::Vector3d> RingInCamera(const std::vector<Eigen::Vector3d>& open,
+                                          const Rigid3d& cam_from_world) {
+  std::vector<Eigen::Vector3d> cam;
+  if (open.empty()) return cam;
+  const Eigen::Vector3d c0 = cam_from_world * open[0];
+  for (const Eigen::Vector3d& x : open) cam.push_back(cam_from_world.rotation * (x - open[0]) + c0);
+  return cam;
+}
+
+std::vector<Eigen::Vector2d> ProjectPinhole(const std::vector<Eigen::Vector3d>& cam,
+                                            const Eigen::Matrix3d& k) {
+  std::vector<Eigen::Vector2d> img;
+  for (const Eigen::Vector3d& x : cam) {
+    const Eigen::Vector3d p = k * x;
+    img.emplace_back(p.x() / p.z(), p.y() / p.z());
+  }
+  return img;
+}
+
+}  // namespace
+
+VisibleMeasure ParseVisibleMeasure(const std::string& name) {
+  if (name == "facade") return VisibleMeasure::kFacadeFraction;
+  if (name == "image") return VisibleMeasure::kImageCoverage;
+  ThrowError("unknown visible measure '" + name + "' (expected facade or image)");
+}
+
+FacadeVisibility ComputeFacadeVisibility(const std::vector<Eigen::Vector3d>& ring,
+                                         const Camera& camera, const Rigid3d& cam_from_world) {
+  FacadeVisibility v;
+  const std::vector<Eigen::Vector3d> open = OpenRing(ring);
+  if (open.size() < 3) return v;
+  const Eigen::Vector3d center = cam_from_world.Center();
+  v.distance_m = DistanceToPolygon(open, center);
+  const Eigen::Vector3d normal = RingNormal(open);
+  v.view_angle_deg = AngleBetweenDeg(normal, center - RingCentroid(open));
+  const std::vector<Eigen::Vector3d> cam = RingInCamera(open, cam_from_world);
+  v.whole_ring_in_front = std::all_of(cam.begin(), cam.end(), [](const Eigen::Vector3d& x) {
+    return x.z() > kVisibilityNearPlane;
+  });
+  const std::vector<Eigen::Vector3d> clipped = ClipNearPlane(cam, kVisibilityNearPlane);
+  if (clipped.size() < 3) return v;
+  v.partly_in_front = true;
+  const std::vector<Eigen::Vector2d> img = ProjectPinhole(clipped, camera.K);
+  v.projected_area_px = PolygonArea(img);
+  v.image_polygon = ClipToBox(img, -0.5, -0.5, camera.width - 0.5, camera.height - 0.5);
+  v.in_image_area_px = PolygonArea(v.image_polygon);
+  v.visible_area_px = v.in_image_area_px;
+  v.facade_fraction = v.projected_area_px > 0 ? v.visible_area_px / v.projected_area_px : 0.0;
+  v.image_coverage = v.visible_area_px / (static_cast<double>(camera.width) * camera.height);
+  return v;
+}
+
+std::vector<double> UnoccludedFractions(const std::vector<std::vector<Eigen::Vector3d>>& rings,
+                                        const Camera& camera, const Rigid3d& cam_from_world,
+                                        int raster_long_side) {
+  const int long_side = std::max(camera.width, camera.height);
+  const double s = raster_long_side > 0 ? std::min(1.0, double(raster_long_side) / long_side) : 1.0;
+  const cv::Size size(std::max(1, static_cast<int>(std::ceil(camera.width * s))),
+                      std::max(1, static_cast<int>(std::ceil(camera.height * s))));
+  cv::Mat depth(size, CV_64F, cv::Scalar(std::numeric_limits<double>::infinity()));
+  cv::Mat label(size, CV_32S, cv::Scalar(-1));
+  std::vector<long> pixels(rings.size(), 0), wins(rings.size(), 0);
+  const Eigen::Matrix3d k_inv = camera.K.inverse();
+  std::vector<cv::Mat> masks(rings.size());
+  std::vector<cv::Rect> rois(rings.size());
+  for (size_t f = 0; f < rings.size(); ++f) {
+    const FacadeVisibility v = ComputeFacadeVisibility(rings[f], camera, cam_from_world);
+    if (v.image_polygon.size() < 3) continue;
+    const std::vector<Eigen::Vector3d> open = OpenRing(rings[f]);
+    // Plane in camera coordinates: n . x = d.
+    const Eigen::Vector3d n = cam_from_world.rotation * RingNormal(open);
+    const double d = n.dot(cam_from_world * open[0]);
+    constexpr int kShift = 8;
+    std::vector<cv::Point> pts;
+    for (const Eigen::Vector2d& p : v.image_polygon) {
+      const Eigen::Vector2d q = (p.array() + 0.5) * s - 0.5;  // raster pixel coordinates
+      pts.emplace_back(static_cast<int>(std::lround(q.x() * (1 << kShift))),
+                       static_cast<int>(std::lround(q.y() * (1 << kShift))));
+    }
+    cv::Mat mask = cv::Mat::zeros(size, CV_8U);
+    const cv::Point* ptr = pts.data();
+    const int np = static_cast<int>(pts.size());
+    cv::fillPoly(mask, &ptr, &np, 1, cv::Scalar(255), cv::LINE_8, kShift);
+    const cv::Rect roi = cv::boundingRect(mask);
+    for (int y = roi.y; y < roi.y + roi.height; ++y) {
+      const uchar* m = mask.ptr<uchar>(y);
+      double* z = depth.ptr<double>(y);
+      int* l = label.ptr<int>(y);
+      for (int x = roi.x; x < roi.x + roi.width; ++x) {
+        if (!m[x]) continue;
+        ++pixels[f];
+        const Eigen::Vector3d ray = k_inv * Eigen::Vector3d((x + 0.5) / s - 0.5, (y + 0.5) / s - 0.5, 1);
+        const double denom = n.dot(ray);
+        // A grazing pixel of the polygon's own edge: treat as at infinity
+        // rather than dividing by ~0.
+        const double zf = std::abs(denom) > 1e-12 ? d / denom * ray.z() : 1e300;
+        if (zf < z[x]) {
+          z[x] = zf;
+          l[x] = static_cast<int>(f);
+        }
+      }
+    }
+  }
+  for (int y = 0; y < size.height; ++y) {
+    const int* l = label.ptr<int>(y);
+    for (int x = 0; x < size.width; ++x) {
+      if (l[x] >= 0) ++wins[l[x]];
+    }
+  }
+  std::vector<double> out(rings.size(), 1.0);
+  for (size_t f = 0; f < rings.size(); ++f) {
+    if (pixels[f] > 0) out[f] = static_cast<double>(wins[f]) / pixels[f];
+  }
+  return out;
+}
+
+std::vector<TumPair> SelectedTumPairs(const PairSelectionReport& report, const FacadeSet& facades,
+                                      const std::vector<CameraListEntry>& cameras) {
+  std::vector<TumPair> pairs;
+  for (const SelectedPair& p : report.pairs) {
+    TumPair t;
+    auto it = facades.image_paths.find(p.facade);
+    t.facade_path = it != facades.image_paths.end() ? it->second : "facade/" + p.facade;
+    t.image_path = p.image_path;
+    t.K = cameras[p.camera_index].camera.K;
+    t.cam_from_world = cameras[p.camera_index].cam_from_world;
+    pairs.push_back(t);
+  }
+  return pairs;
+}
+
+PairSelectionReport SelectPairs(const FacadeSet& facades,
+                                const std::vector<CameraListEntry>& cameras,
+                                const PairSelectionOptions& options) {
+  PairSelectionReport report;
+  report.num_cameras = static_cast<int>(cameras.size());
+  report.num_facades = static_cast<int>(facades.faces.size());
+  std::vector<std::string> names;
+  std::vector<std::vector<Eigen::Vector3d>> rings;
+  for (const auto& [name, face] : facades.faces) {
+    names.push_back(name);
+    rings.push_back(OpenRing(face.xyz));
+  }
+  for (size_t c = 0; c < cameras.size(); ++c) {
+    const CameraListEntry& cam = cameras[c];
+    std::vector<double> unoccluded;  // computed lazily: the z-buffer is the slow part
+    for (size_t f = 0; f < rings.size(); ++f) {
+      FacadeVisibility v = ComputeFacadeVisibility(rings[f], cam.camera, cam.cam_from_world);
+      const bool in_front =
+          options.require_whole_ring_in_front ? v.whole_ring_in_front : v.partly_in_front;
+      if (!in_front || v.image_polygon.size() < 3) {
+        ++report.rejected_behind;
+        continue;
+      }
+      if (options.max_distance_m > 0 && v.distance_m > options.max_distance_m) {
+        ++report.rejected_distance;
+        continue;
+      }
+      if (v.view_angle_deg > options.max_angle_deg) {
+        ++report.rejected_angle;
+        continue;
+      }
+      auto measure = [&](const FacadeVisibility& x) {
+        return options.visible_measure == VisibleMeasure::kImageCoverage ? x.image_coverage
+                                                                         : x.facade_fraction;
+      };
+      if (measure(v) < options.min_visible) {
+        ++report.rejected_visible;
+        continue;
+      }
+      if (options.occlusion) {
+        if (unoccluded.empty()) {
+          unoccluded = UnoccludedFractions(rings, cam.camera, cam.cam_from_world,
+                                           options.raster_long_side);
+        }
+        v.visible_area_px = v.in_image_area_px * unoccluded[f];
+        v.facade_fraction = v.projected_area_px > 0 ? v.visible_area_px / v.projected_area_px : 0;
+        v.image_coverage =
+            v.visible_area_px / (static_cast<double>(cam.camera.width) * cam.camera.height);
+        if (measure(v) < options.min_visible) {
+          ++report.rejected_occluded;
+          continue;
+        }
+      }
+      SelectedPair p;
+      p.facade = names[f];
+      p.image_path = cam.image_path;
+      p.camera_index = static_cast<int>(c);
+      p.visibility = std::move(v);
+      report.pairs.push_back(std::move(p));
+    }
+  }
+  return report;
+}
+
+PairSelectionReport RunPairsSelection(const PairSelectionOptions& options) {
+  if (!(options.min_visible >= 0 && options.min_visible <= 1)) {
+    ThrowError("pairs: --min-visible must be in [0, 1]");
+  }
+  if (!(options.max_angle_deg >= 0 && options.max_angle_deg <= 180)) {
+    ThrowError("pairs: --max-angle must be in [0, 180] degrees");
+  }
+  const FacadeSet facades = LoadFacadeSet(options.facades_dir, /*require_images=*/false);
+  const std::vector<CameraListEntry> cameras = ReadCameraList(options.cameras_file);
+  PairSelectionReport report = SelectPairs(facades, cameras, options);
+  if (!options.out_file.empty()) {
+    WriteFileAtomic(options.out_file, FormatTumPairs(SelectedTumPairs(report, facades, cameras)));
+  }
+  LogInfo("pairs: " + std::to_string(report.pairs.size()) + " pairs from " +
+          std::to_string(report.num_cameras) + " cameras x " +
+          std::to_string(report.num_facades) + " facades");
+  return report;
+}
+
+}  // namespace citymatch

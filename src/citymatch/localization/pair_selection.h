@@ -1,0 +1,110 @@
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "citymatch/datasets/tum_facade.h"
+#include "citymatch/localization/facade_set.h"
+
+namespace citymatch {
+
+// What `--min-visible F` is a fraction of.
+enum class VisibleMeasure {
+  // Visible projected area / projected area of the whole polygon (after
+  // near-plane clipping): "F of the facade is in the image". Areas are image
+  // areas (px^2), so nearer parts of an oblique wall weigh more, as they do
+  // for matching.
+  kFacadeFraction,
+  // Visible projected area / image area: the coverage measure of
+  // `synth --procedural` (min_coverage), so a selection at the generator's
+  // threshold reproduces its pairs.txt.
+  kImageCoverage,
+};
+
+// Parses "facade" / "image"; Error otherwise.
+VisibleMeasure ParseVisibleMeasure(const std::string& name);
+
+// Geometry of one facade polygon in one camera.
+struct FacadeVisibility {
+  bool whole_ring_in_front = false;  // every vertex at z > near
+  bool partly_in_front = false;      // something left after near clipping
+  double distance_m = 0.0;           // camera centre to the closest point of the polygon
+  // Angle between the polygon's normal (Newell, ring orientation) and the
+  // direction from the polygon centroid to the camera centre: 0 = head on,
+  // > 90 = seen from behind.
+  double view_angle_deg = 0.0;
+  double projected_area_px = 0.0;   // near-clipped polygon, unbounded image plane
+  double in_image_area_px = 0.0;    // ... clipped to the image (Sutherland-Hodgman)
+  double visible_area_px = 0.0;     // ... minus occlusion (equals in_image without it)
+  double facade_fraction = 0.0;     // visible_area / projected_area
+  double image_coverage = 0.0;      // visible_area / (width * height)
+  std::vector<Eigen::Vector2d> image_polygon;  // in-image polygon, pixels
+};
+
+constexpr double kVisibilityNearPlane = 0.1;  // metres, as synth uses
+
+// Closed-form visibility without occlusion. The image rectangle is
+// [-0.5, W - 0.5] x [-0.5, H - 0.5] (pixel centres at integers). Lens
+// distortion is ignored (straight edges stay straight only for a pinhole).
+FacadeVisibility ComputeFacadeVisibility(const std::vector<Eigen::Vector3d>& ring,
+                                         const Camera& camera, const Rigid3d& cam_from_world);
+
+// Occlusion by depth test: every face in `rings` is rasterised with its
+// per-pixel plane depth into one z-buffer (long side scaled to at most
+// `raster_long_side` px); returns per face the fraction of its rasterised
+// pixels that it wins (1 for a face not rasterised).
+std::vector<double> UnoccludedFractions(const std::vector<std::vector<Eigen::Vector3d>>& rings,
+                                        const Camera& camera, const Rigid3d& cam_from_world,
+                                        int raster_long_side = 2048);
+
+struct PairSelectionOptions {
+  std::string facades_dir;
+  std::string cameras_file;
+  std::string out_file;            // seed-format pairs; empty: not written
+  double max_distance_m = 0.0;     // <= 0: no limit
+  double min_visible = 0.02;       // see visible_measure
+  double max_angle_deg = 90.0;     // 90: any front-facing view
+  bool occlusion = false;
+  VisibleMeasure visible_measure = VisibleMeasure::kFacadeFraction;
+  // The seed pairs and synth require the whole ring in front of the camera
+  // (evaluation projects the ring); off: a near-clipped polygon may pass.
+  bool require_whole_ring_in_front = true;
+  int raster_long_side = 2048;
+};
+
+struct SelectedPair {
+  std::string facade;  // texture basename
+  std::string image_path;
+  int camera_index = 0;
+  FacadeVisibility visibility;
+};
+
+struct PairSelectionReport {
+  int num_cameras = 0;
+  int num_facades = 0;
+  std::vector<SelectedPair> pairs;  // camera order, then facade name order
+  // Rejections, each (facade, camera) counted at its first failing test in
+  // this order.
+  int rejected_behind = 0;
+  int rejected_distance = 0;
+  int rejected_angle = 0;
+  int rejected_visible = 0;
+  int rejected_occluded = 0;  // passed without occlusion, failed with it
+};
+
+// The selected pairs as seed pairs-file lines: facade path below DIR (or
+// facade/<basename> when the texture image is absent), camera image path,
+// K and cam_from_world of the camera.
+std::vector<TumPair> SelectedTumPairs(const PairSelectionReport& report, const FacadeSet& facades,
+                                      const std::vector<CameraListEntry>& cameras);
+
+// Runs the selection; writes out_file (atomically) when set. Errors for bad
+// inputs name the file (see LoadFacadeSet, ReadCameraList). Texture images
+// need not exist for selection, but the written pairs name their path below
+// DIR when they do (otherwise facade/<basename>).
+PairSelectionReport RunPairsSelection(const PairSelectionOptions& options);
+PairSelectionReport SelectPairs(const FacadeSet& facades,
+                                const std::vector<CameraListEntry>& cameras,
+                                const PairSelectionOptions& options);
+
+}  // namespace citymatch
