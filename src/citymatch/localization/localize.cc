@@ -228,7 +228,9 @@ LocalizeResult LocalizeFromCorrespondences(const PooledCorrespondences& corr,
 
 LocalizeResult Localize(const LocalizeOptions& options) {
   Timer total;
-  const FacadeSet facades = LoadFacadeSet(options.facades_dir, /*require_images=*/true);
+  // A texture_coords.json may list more faces than the folder has textures
+  // (the seed's lists 37, ships 10); only textured faces can be matched.
+  const FacadeSet facades = LoadFacadeSet(options.facades_dir, /*require_images=*/false);
   const Camera camera =
       options.camera_file.empty() ? options.camera : ReadCameraJson(options.camera_file);
   if (camera.width < 1 || camera.height < 1) ThrowError("localize: camera has no image size");
@@ -247,6 +249,7 @@ LocalizeResult Localize(const LocalizeOptions& options) {
   std::vector<std::string> names;
   std::vector<Eigen::Vector3d> normals, points;
   for (const auto& [name, face] : facades.faces) {
+    if (!facades.image_paths.count(name)) continue;
     const std::vector<Eigen::Vector3d> ring = OpenRing(face.xyz);
     const Eigen::Vector3d normal = RingNormal(ring);
     if (options.has_prior) {

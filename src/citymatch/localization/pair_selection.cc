@@ -119,9 +119,9 @@ FacadeVisibility ComputeFacadeVisibility(const std::vector<Eigen::Vector3d>& rin
   return v;
 }
 
-std::vector<double> UnoccludedFractions(const std::vector<std::vector<Eigen::Vector3d>>& rings,
-                                        const Camera& camera, const Rigid3d& cam_from_world,
-                                        int raster_long_side) {
+std::vector<FaceOcclusion> ComputeOcclusion(const std::vector<std::vector<Eigen::Vector3d>>& rings,
+                                            const Camera& camera, const Rigid3d& cam_from_world,
+                                            int raster_long_side) {
   const int long_side = std::max(camera.width, camera.height);
   const double s = raster_long_side > 0 ? std::min(1.0, double(raster_long_side) / long_side) : 1.0;
   const cv::Size size(std::max(1, static_cast<int>(std::ceil(camera.width * s))),
@@ -176,9 +176,10 @@ std::vector<double> UnoccludedFractions(const std::vector<std::vector<Eigen::Vec
       if (l[x] >= 0) ++wins[l[x]];
     }
   }
-  std::vector<double> out(rings.size(), 1.0);
+  std::vector<FaceOcclusion> out(rings.size());
   for (size_t f = 0; f < rings.size(); ++f) {
-    if (pixels[f] > 0) out[f] = static_cast<double>(wins[f]) / pixels[f];
+    if (pixels[f] > 0) out[f].unoccluded_fraction = static_cast<double>(wins[f]) / pixels[f];
+    out[f].visible_area_px = wins[f] / (s * s);
   }
   return out;
 }
@@ -212,7 +213,7 @@ PairSelectionReport SelectPairs(const FacadeSet& facades,
   }
   for (size_t c = 0; c < cameras.size(); ++c) {
     const CameraListEntry& cam = cameras[c];
-    std::vector<double> unoccluded;  // computed lazily: the z-buffer is the slow part
+    std::vector<FaceOcclusion> occlusion;  // computed lazily: the z-buffer is the slow part
     for (size_t f = 0; f < rings.size(); ++f) {
       FacadeVisibility v = ComputeFacadeVisibility(rings[f], cam.camera, cam.cam_from_world);
       const bool in_front =
@@ -238,11 +239,11 @@ PairSelectionReport SelectPairs(const FacadeSet& facades,
         continue;
       }
       if (options.occlusion) {
-        if (unoccluded.empty()) {
-          unoccluded = UnoccludedFractions(rings, cam.camera, cam.cam_from_world,
-                                           options.raster_long_side);
+        if (occlusion.empty()) {
+          occlusion =
+              ComputeOcclusion(rings, cam.camera, cam.cam_from_world, options.raster_long_side);
         }
-        v.visible_area_px = v.in_image_area_px * unoccluded[f];
+        v.visible_area_px = occlusion[f].visible_area_px;
         v.facade_fraction = v.projected_area_px > 0 ? v.visible_area_px / v.projected_area_px : 0;
         v.image_coverage =
             v.visible_area_px / (static_cast<double>(cam.camera.width) * cam.camera.height);

@@ -35,7 +35,9 @@ struct FacadeVisibility {
   double view_angle_deg = 0.0;
   double projected_area_px = 0.0;   // near-clipped polygon, unbounded image plane
   double in_image_area_px = 0.0;    // ... clipped to the image (Sutherland-Hodgman)
-  double visible_area_px = 0.0;     // ... minus occlusion (equals in_image without it)
+  // Without occlusion: in_image_area_px. With occlusion: the pixels the
+  // face wins in the z-buffer (the measure synth's coverage counts).
+  double visible_area_px = 0.0;
   double facade_fraction = 0.0;     // visible_area / projected_area
   double image_coverage = 0.0;      // visible_area / (width * height)
   std::vector<Eigen::Vector2d> image_polygon;  // in-image polygon, pixels
@@ -51,11 +53,14 @@ FacadeVisibility ComputeFacadeVisibility(const std::vector<Eigen::Vector3d>& rin
 
 // Occlusion by depth test: every face in `rings` is rasterised with its
 // per-pixel plane depth into one z-buffer (long side scaled to at most
-// `raster_long_side` px); returns per face the fraction of its rasterised
-// pixels that it wins (1 for a face not rasterised).
-std::vector<double> UnoccludedFractions(const std::vector<std::vector<Eigen::Vector3d>>& rings,
-                                        const Camera& camera, const Rigid3d& cam_from_world,
-                                        int raster_long_side = 2048);
+// `raster_long_side` px; pixel-centre sampling as cv::fillPoly does it).
+struct FaceOcclusion {
+  double unoccluded_fraction = 1.0;  // won pixels / rasterised pixels (1 when none)
+  double visible_area_px = 0.0;      // won pixels, in image px^2 (scaled back)
+};
+std::vector<FaceOcclusion> ComputeOcclusion(const std::vector<std::vector<Eigen::Vector3d>>& rings,
+                                            const Camera& camera, const Rigid3d& cam_from_world,
+                                            int raster_long_side = 2048);
 
 struct PairSelectionOptions {
   std::string facades_dir;

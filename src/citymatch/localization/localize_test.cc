@@ -1,0 +1,303 @@
+#include "citymatch/localization/localize.h"
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <random>
+#include <set>
+
+#include "citymatch/core/error.h"
+#include "citymatch/core/file_util.h"
+#include "citymatch/core/timer.h"
+#include "citymatch/datasets/synthetic.h"
+#include "citymatch/datasets/tum_facade.h"
+#include "citymatch/image/image.h"
+
+namespace citymatch {
+namespace {
+
+namespace fs = std::filesystem;
+
+const std::string kTum = std::string(CITYMATCH_SHARED_DIR) + "/data/tum_facade";
+
+std::string TempDir(const std::string& name) {
+  const fs::path dir =
+      fs::temp_directory_path() / ("citymatch_localize_" + name + "_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  return dir.string();
+}
+
+void WriteCameraJson(const std::string& path, const Camera& c) {
+  nlohmann::json j = {{"fx", c.K(0, 0)},   {"fy", c.K(1, 1)},      {"cx", c.K(0, 2)},
+                      {"cy", c.K(1, 2)},   {"width", c.width},     {"height", c.height}};
+  WriteFileAtomic(path, j.dump(2));
+}
+
+// One procedural street for the whole suite (rendering takes seconds).
+class LocalizeProcedural : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    SynthProceduralOptions o;
+    o.out_dir = TempDir("procedural");
+    o.num_cameras = 10;
+    o.max_pairs = 0;
+    SynthesizeProcedural(o);
+    dir_ = new std::string(o.out_dir);
+    cameras_ = new std::vector<TumPair>();
+    std::set<std::string> seen;
+    for (const TumPair& p : ReadTumPairs(JoinPath(o.out_dir, "pairs.txt"))) {
+      if (seen.insert(p.image_path).second) cameras_->push_back(p);
+    }
+    Camera cam;
+    cam.K = cameras_->front().K;
+    cam.width = o.image_width;
+    cam.height = o.image_height;
+    WriteCameraJson(JoinPath(o.out_dir, "camera.json"), cam);
+  }
+  static void TearDownTestSuite() {
+    delete dir_;
+    delete cameras_;
+  }
+  static std::string* dir_;
+  static std::vector<TumPair>* cameras_;
+
+  struct Rate {
+    int n = 0, ok = 0, localized = 0;
+  };
+  Rate RunAll(const std::string& method) {
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<double> u(0, 1);
+    Rate rate;
+    for (const TumPair& cam : *cameras_) {
+      // A 20 m prior: the prior position is anywhere within 20 m
+      // (horizontally) of the true centre.
+      const double r = 20.0 * std::sqrt(u(rng)), a = 2 * M_PI * u(rng);
+      const Eigen::Vector3d gt_center = cam.cam_from_world.Center();
+      LocalizeOptions o;
+      o.facades_dir = *dir_;
+      o.image_path = JoinPath(*dir_, cam.image_path);
+      o.camera_file = JoinPath(*dir_, "camera.json");
+      o.has_prior = true;
+      o.prior_position = gt_center + Eigen::Vector3d(r * std::cos(a), r * std::sin(a), 0);
+      o.prior_radius_m = 20.0;
+      o.method = method;
+      o.ground_truth = &cam.cam_from_world;
+      Timer t;
+      const LocalizeResult res = Localize(o);
+      ++rate.n;
+      double ce = -1, re = -1;
+      if (res.success) {
+        ++rate.localized;
+        ce = (res.center - gt_center).norm();
+        re = RotationErrorDeg(res.cam_from_world.rotation, cam.cam_from_world.rotation);
+        if (ce < 0.5 && re < 0.5) ++rate.ok;
+        EXPECT_TRUE(res.covariance.allFinite());
+        EXPECT_GT(res.covariance(3, 3), 0.0);
+      }
+      int used = 0;
+      for (const FacadeLocalizeStats& f : res.facades) used += f.inliers > 0;
+      std::printf("%s %s: %s candidates %d corr %d inliers %d (%d facades) centre err %.3f m "
+                  "rot err %.3f deg std %.3f m rmse %.2f px %.2f s %s\n",
+                  method.c_str(), cam.image_path.c_str(), res.success ? "ok" : "FAIL",
+                  res.num_candidates, res.num_correspondences, res.num_inliers, used, ce, re,
+                  res.center_std_m.maxCoeff(), res.rmse_px, t.ElapsedSeconds(),
+                  res.reason.c_str());
+    }
+    std::printf("%s: %d / %d images within 0.5 m / 0.5 deg (%d localized)\n", method.c_str(),
+                rate.ok, rate.n, rate.localized);
+    return rate;
+  }
+};
+std::string* LocalizeProcedural::dir_ = nullptr;
+std::vector<TumPair>* LocalizeProcedural::cameras_ = nullptr;
+
+TEST_F(LocalizeProcedural, OracleLocalizesEveryImage) {
+  const Rate r = RunAll("oracle");
+  ASSERT_GE(r.n, 5);
+  EXPECT_EQ(r.ok, r.n);
+}
+
+TEST_F(LocalizeProcedural, SiftFlannWithTwentyMetrePrior) {
+  const Rate r = RunAll("sift+flann");
+  ASSERT_GE(r.n, 5);
+  EXPECT_GE(r.ok, 0.8 * r.n);
+}
+
+TEST_F(LocalizeProcedural, WritesPoseJsonAndViz) {
+  const TumPair& cam = cameras_->front();
+  LocalizeOptions o;
+  o.facades_dir = *dir_;
+  o.image_path = JoinPath(*dir_, cam.image_path);
+  o.camera_file = JoinPath(*dir_, "camera.json");
+  o.out_file = JoinPath(*dir_, "pose.json");
+  o.viz_file = JoinPath(*dir_, "viz.png");
+  const LocalizeResult res = Localize(o);  // no prior: every facade is a candidate
+  ASSERT_TRUE(res.success) << res.reason;
+  const nlohmann::json j = nlohmann::json::parse(ReadFile(o.out_file));
+  EXPECT_TRUE(j["success"].get<bool>());
+  EXPECT_EQ(j["covariance"].size(), 6u);
+  EXPECT_EQ(j["cam_from_world"]["R"].size(), 9u);
+  const Eigen::Vector3d c(j["center"][0], j["center"][1], j["center"][2]);
+  EXPECT_LT((c - cam.cam_from_world.Center()).norm(), 0.5);
+  EXPECT_GT(j["center"][0].get<double>(), 6e5);  // model CRS, not the centred frame
+  EXPECT_TRUE(FileExists(o.viz_file));
+}
+
+TEST_F(LocalizeProcedural, BlankImageFailsWithReasonAndNoPose) {
+  const std::string img = JoinPath(*dir_, "blank.png");
+  WriteImageRGB(img, cv::Mat(960, 1280, CV_8UC3, cv::Scalar(128, 128, 128)));
+  LocalizeOptions o;
+  o.facades_dir = *dir_;
+  o.image_path = img;
+  o.camera_file = JoinPath(*dir_, "camera.json");
+  o.out_file = JoinPath(*dir_, "blank_pose.json");
+  const LocalizeResult res = Localize(o);
+  EXPECT_FALSE(res.success);
+  EXPECT_NE(res.reason.find("too few"), std::string::npos) << res.reason;
+  EXPECT_FALSE(FileExists(o.out_file));
+  EXPECT_FALSE(res.ToJson().contains("cam_from_world"));
+}
+
+TEST_F(LocalizeProcedural, ImageSizeMismatchIsAnError) {
+  LocalizeOptions o;
+  o.facades_dir = *dir_;
+  o.image_path = JoinPath(*dir_, cameras_->front().image_path);
+  o.camera.K = cameras_->front().K;
+  o.camera.width = 640;
+  o.camera.height = 480;
+  EXPECT_THROW(Localize(o), Error);
+}
+
+Camera SyntheticCamera() {
+  Camera c;
+  c.K << 1100, 0, 639.5, 0, 1100, 479.5, 0, 0, 1;
+  c.width = 1280;
+  c.height = 960;
+  return c;
+}
+
+TEST(LocalizeFromCorrespondences, TooFewMatches) {
+  PooledCorrespondences c;
+  const Camera cam = SyntheticCamera();
+  const Rigid3d pose = LookAt(Eigen::Vector3d(0, 0, 2), Eigen::Vector3d(0, 10, 2),
+                              Eigen::Vector3d::UnitZ());
+  for (int i = 0; i < 5; ++i) {
+    const Eigen::Vector3d x(i - 2.0, 15, 1 + i % 2);
+    c.points3d.push_back(x);
+    c.points2d.push_back(cam.Project(pose * x));
+    c.facade.push_back(0);
+  }
+  const LocalizeResult r = LocalizeFromCorrespondences(c, {"f"}, {}, {}, cam, LocalizeOptions());
+  EXPECT_FALSE(r.success);
+  EXPECT_NE(r.reason.find("too few matches"), std::string::npos) << r.reason;
+}
+
+TEST(LocalizeFromCorrespondences, PointsOnOneLineAreRejected) {
+  PooledCorrespondences c;
+  const Camera cam = SyntheticCamera();
+  const Eigen::Vector3d o(691000.0, 5336000.0, 515.0);
+  const Rigid3d pose = LookAt(o + Eigen::Vector3d(0, 0, 2), o + Eigen::Vector3d(0, 10, 2),
+                              Eigen::Vector3d::UnitZ());
+  std::mt19937 rng(3);
+  std::normal_distribution<double> noise(0, 0.5);
+  for (int i = 0; i < 100; ++i) {
+    const Eigen::Vector3d x = o + Eigen::Vector3d(-8 + 0.16 * i, 15, 1 + 0.05 * i);
+    c.points3d.push_back(x);
+    c.points2d.push_back(cam.Project(pose * x) + Eigen::Vector2d(noise(rng), noise(rng)));
+    c.facade.push_back(0);
+  }
+  const LocalizeResult r = LocalizeFromCorrespondences(c, {"f"}, {}, {}, cam, LocalizeOptions());
+  EXPECT_FALSE(r.success);
+  EXPECT_FALSE(r.reason.empty());
+  std::printf("collinear: %s\n", r.reason.c_str());
+  EXPECT_TRUE(r.covariance.isZero());
+}
+
+TEST(LocalizeFromCorrespondences, GoodCorrespondencesOnTwoFacades) {
+  PooledCorrespondences c;
+  const Camera cam = SyntheticCamera();
+  const Eigen::Vector3d o(691000.0, 5336000.0, 515.0);
+  const Rigid3d pose = LookAt(o + Eigen::Vector3d(0, 0, 2), o + Eigen::Vector3d(5, 20, 4),
+                              Eigen::Vector3d::UnitZ());
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> u(0, 1);
+  std::normal_distribution<double> noise(0, 1.0);
+  while (c.points3d.size() < 200) {
+    const int f = c.points3d.size() % 2;
+    const Eigen::Vector3d x = f == 0 ? o + Eigen::Vector3d(-6 + 18 * u(rng), 25, 12 * u(rng))
+                                     : o + Eigen::Vector3d(12, 8 + 17 * u(rng), 12 * u(rng));
+    const Eigen::Vector3d xc = pose * x;
+    const Eigen::Vector2d p = cam.Project(xc);
+    if (xc.z() < 1 || p.x() < 0 || p.y() < 0 || p.x() > 1279 || p.y() > 959) continue;
+    // 30% gross outliers.
+    const bool outlier = u(rng) < 0.3;
+    c.points2d.push_back(outlier ? Eigen::Vector2d(1279 * u(rng), 959 * u(rng))
+                                 : p + Eigen::Vector2d(noise(rng), noise(rng)));
+    c.points3d.push_back(x);
+    c.facade.push_back(f);
+  }
+  const std::vector<Eigen::Vector3d> normals = {{0, -1, 0}, {-1, 0, 0}};
+  const std::vector<Eigen::Vector3d> points = {o + Eigen::Vector3d(0, 25, 0),
+                                               o + Eigen::Vector3d(12, 10, 0)};
+  LocalizeOptions opt;
+  LocalizeResult r = LocalizeFromCorrespondences(c, {"a", "b"}, normals, points, cam, opt);
+  ASSERT_TRUE(r.success) << r.reason;
+  EXPECT_LT((r.center - pose.Center()).norm(), 0.3);
+  EXPECT_GT(r.facades[0].inliers, 40);
+  EXPECT_GT(r.facades[1].inliers, 40);
+  EXPECT_NEAR(r.rmse_px, std::sqrt(2.0), 0.4);
+  // Normals flipped: the same pose is now behind both walls.
+  r = LocalizeFromCorrespondences(c, {"a", "b"}, {{0, 1, 0}, {1, 0, 0}}, points, cam, opt);
+  EXPECT_FALSE(r.success);
+  EXPECT_NE(r.reason.find("behind"), std::string::npos) << r.reason;
+  // A prior far away.
+  opt.has_prior = true;
+  opt.prior_position = pose.Center() + Eigen::Vector3d(50, 0, 0);
+  opt.prior_radius_m = 20;
+  r = LocalizeFromCorrespondences(c, {"a", "b"}, normals, points, cam, opt);
+  EXPECT_FALSE(r.success);
+  EXPECT_NE(r.reason.find("prior"), std::string::npos) << r.reason;
+}
+
+// A real car image: either a pose with a covariance or a clear reason.
+TEST(LocalizeTum, CarImageGivesPoseOrReason) {
+  const std::string pairs_file = JoinPath(kTum, "pairs_offline.txt");
+  if (!FileExists(pairs_file)) GTEST_SKIP() << "no " << pairs_file;
+  const std::vector<TumPair> pairs = ReadTumPairs(pairs_file);
+  ASSERT_FALSE(pairs.empty());
+  const TumPair& p = pairs.front();
+  const std::string dir = TempDir("tum");
+  Camera cam;
+  cam.K << 2382.566, 0, 1228.631, 0, 2380.202, 1041.748, 0, 0, 1;
+  cam.width = 2464;
+  cam.height = 2056;
+  WriteCameraJson(JoinPath(dir, "cam.json"), cam);
+  LocalizeOptions o;
+  o.facades_dir = kTum;
+  o.image_path = JoinPath(kTum, p.image_path);
+  o.camera_file = JoinPath(dir, "cam.json");
+  o.has_prior = true;
+  o.prior_position = p.cam_from_world.Center() + Eigen::Vector3d(5, -5, 0);
+  o.prior_radius_m = 20;
+  o.out_file = JoinPath(dir, "pose.json");
+  Timer t;
+  const LocalizeResult r = Localize(o);
+  std::printf("tum %s: %s; candidates %d, correspondences %d, inliers %d, %.1f s\n",
+              p.image_path.c_str(), r.success ? "localized" : ("failed: " + r.reason).c_str(),
+              r.num_candidates, r.num_correspondences, r.num_inliers, t.ElapsedSeconds());
+  EXPECT_GE(r.num_candidates, 1);
+  if (r.success) {
+    EXPECT_TRUE(r.covariance.allFinite());
+    EXPECT_TRUE(FileExists(o.out_file));
+    std::printf("tum centre error %.2f m, std %.2f m\n",
+                (r.center - p.cam_from_world.Center()).norm(), r.center_std_m.maxCoeff());
+  } else {
+    EXPECT_FALSE(r.reason.empty());
+    EXPECT_FALSE(FileExists(o.out_file));
+  }
+}
+
+}  // namespace
+}  // namespace citymatch
