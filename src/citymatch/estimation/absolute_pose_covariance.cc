@@ -114,14 +114,14 @@ PoseCovarianceReport EstimatePoseCovariance(const std::vector<Eigen::Vector2d>& 
   const double lo = eig.eigenvalues()(0), hi = eig.eigenvalues()(5);
   report.condition = lo > 0 ? hi / lo : std::numeric_limits<double>::infinity();
   if (!(lo > 1e-14 * hi)) {
-    report.failure = "degenerate geometry: the pose is not determined by the inliers (J^T J singular)";
+    report.failure =
+        "degenerate geometry: the pose is not determined by the inliers (J^T J singular)";
     return report;
   }
   // Inverse through the scaled eigen decomposition: better conditioned than
   // inverting J^T J directly when metres and radians differ by 1e3.
-  const Matrix6d scaled_inv =
-      eig.eigenvectors() * eig.eigenvalues().cwiseInverse().asDiagonal() *
-      eig.eigenvectors().transpose();
+  const Matrix6d scaled_inv = eig.eigenvectors() * eig.eigenvalues().cwiseInverse().asDiagonal() *
+                              eig.eigenvectors().transpose();
   report.covariance =
       report.sigma_px * report.sigma_px * (scale.asDiagonal() * scaled_inv * scale.asDiagonal());
   if (!report.covariance.allFinite()) {

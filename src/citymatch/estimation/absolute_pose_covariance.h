@@ -33,7 +33,7 @@ struct PoseCovarianceReport {
   // Condition number of J^T J after scaling each parameter to unit diagonal
   // (so metres vs radians do not count as ill-conditioning).
   double condition = 0.0;
-  Eigen::Vector3d center_std_m = Eigen::Vector3d::Zero();       // sqrt of the diagonal
+  Eigen::Vector3d center_std_m = Eigen::Vector3d::Zero();  // sqrt of the diagonal
   Eigen::Vector3d rotation_std_deg = Eigen::Vector3d::Zero();
 };
 

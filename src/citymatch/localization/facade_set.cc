@@ -113,8 +113,9 @@ std::vector<CameraListEntry> ReadCameraList(const std::string& file) {
     double v[23];
     for (int i = 0; i < 23; ++i) {
       if (!ParseFiniteDouble(tok[i + 1], &v[i])) {
-        ThrowInputError(file, line, "field " + std::to_string(i + 2) + " '" + tok[i + 1] +
-                                        "' is not a finite number");
+        ThrowInputError(
+            file, line,
+            "field " + std::to_string(i + 2) + " '" + tok[i + 1] + "' is not a finite number");
       }
     }
     CameraListEntry e;
@@ -130,7 +131,8 @@ std::vector<CameraListEntry> ReadCameraList(const std::string& file) {
     e.camera.height = static_cast<int>(v[22]);
     if (!(e.camera.K(0, 0) > 0) || !(e.camera.K(1, 1) > 0) || e.camera.K(2, 2) != 1.0 ||
         e.camera.K(1, 0) != 0 || e.camera.K(2, 0) != 0 || e.camera.K(2, 1) != 0) {
-      ThrowInputError(file, line, "K must be upper triangular with positive focal lengths and K22 = 1");
+      ThrowInputError(file, line,
+                      "K must be upper triangular with positive focal lengths and K22 = 1");
     }
     if (!IsRotation(e.cam_from_world.rotation)) {
       ThrowInputError(file, line, "R is not a rotation matrix");
@@ -160,7 +162,8 @@ Camera ReadCameraJson(const std::string& file) {
   } catch (const nlohmann::json::exception& e) {
     ThrowError(file + ": malformed JSON: " + e.what());
   }
-  if (!j.is_object()) ThrowError(file + ": expected a JSON object with fx, fy, cx, cy, width, height");
+  if (!j.is_object())
+    ThrowError(file + ": expected a JSON object with fx, fy, cx, cy, width, height");
   auto number = [&](const char* key) {
     if (!j.contains(key) || !j[key].is_number()) {
       ThrowError(file + ": key '" + key + "' missing or not a number");
@@ -195,7 +198,8 @@ Camera ReadCameraJson(const std::string& file) {
       ThrowError(file + ": 'distortion' needs 4, 5 or 8 coefficients (OpenCV order), got " +
                  std::to_string(n));
     }
-    if (std::all_of(cam.distortion.begin(), cam.distortion.end(), [](double v) { return v == 0; })) {
+    if (std::all_of(cam.distortion.begin(), cam.distortion.end(),
+                    [](double v) { return v == 0; })) {
       cam.distortion.clear();
     }
   }

@@ -40,7 +40,7 @@ struct CameraListEntry {
   std::string image_path;
   Camera camera;  // K, width, height (no distortion in this format)
   Rigid3d cam_from_world;
-  int line = 0;   // 1-based line in the file
+  int line = 0;  // 1-based line in the file
 };
 
 // Errors ("file:line: ...") for a wrong token count, unparsable or

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <opencv2/calib3d.hpp>
 
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
@@ -62,7 +63,8 @@ nlohmann::json LocalizeResult::ToJson() const {
   j["num_correspondences"] = num_correspondences;
   nlohmann::json per = nlohmann::json::object();
   for (const FacadeLocalizeStats& f : facades) {
-    per[f.name] = {{"matches", f.matches}, {"inliers", success ? f.inliers : 0}};
+    per[f.name] = {
+        {"matches", f.matches}, {"verified", f.verified}, {"inliers", success ? f.inliers : 0}};
   }
   j["facades"] = per;
   j["seconds"] = {{"extract", seconds_extract},
@@ -84,7 +86,7 @@ nlohmann::json LocalizeResult::ToJson() const {
     cov.push_back(row);
   }
   j["covariance"] = cov;
-  j["covariance_parameters"] = {"rot_x_rad", "rot_y_rad", "rot_z_rad",
+  j["covariance_parameters"] = {"rot_x_rad",  "rot_y_rad",  "rot_z_rad",
                                 "center_e_m", "center_n_m", "center_u_m"};
   j["covariance_note"] =
       "rotation: left perturbation R = exp([w]x) R0 about the camera axes; centre: world axes";
@@ -167,8 +169,8 @@ LocalizeResult LocalizeFromCorrespondences(const PooledCorrespondences& corr,
     Eigen::Matrix2d cov = Eigen::Matrix2d::Zero();
     for (const Eigen::Vector2d& p : p2) cov += (p - mean) * (p - mean).transpose();
     cov /= p2.size();
-    const double minor = std::sqrt(std::max(0.0, Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(cov)
-                                                     .eigenvalues()(0)));
+    const double minor = std::sqrt(
+        std::max(0.0, Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(cov).eigenvalues()(0)));
     const double diag = std::hypot(camera.width, camera.height);
     if (minor < options.min_inlier_spread * diag) {
       return finish(result, Fmt("degenerate geometry: inliers span %.1f px across (need %.1f px); "
@@ -272,12 +274,14 @@ LocalizeResult Localize(const LocalizeOptions& options) {
   result.num_candidates = static_cast<int>(names.size());
   PooledCorrespondences corr;
   std::vector<PairMatches> kept(names.size());
+  std::vector<int> matched(names.size(), 0);
   Timer timer;
   std::shared_ptr<const FeatureCache::Entry> cam_features;
   FeatureCache cache(options.feature_cache_dir,
                      MethodConfigString(options.method, options.method_options));
   if (method->sparse()) {
-    cam_features = cache.Get(options.image_path, [&] { return image; }, *method);
+    cam_features = cache.Get(
+        options.image_path, [&] { return image; }, *method);
     result.seconds_extract += cam_features->extract_seconds;
   }
   for (size_t f = 0; f < names.size(); ++f) {
@@ -286,7 +290,8 @@ LocalizeResult Localize(const LocalizeOptions& options) {
     const cv::Mat tex = LoadImageRGB(tex_path);
     PairMatches pm;
     if (method->sparse()) {
-      const auto tf = cache.Get(tex_path, [&] { return tex; }, *method);
+      const auto tf = cache.Get(
+          tex_path, [&] { return tex; }, *method);
       result.seconds_extract += tf->extract_seconds;
       Timer mt;
       pm.matches = method->MatchFeatures(tf->features, cam_features->features);
@@ -307,13 +312,37 @@ LocalizeResult Localize(const LocalizeOptions& options) {
     // Texture pixels outside the wall polygon (textures are rectangles,
     // rings need not be) have no world point.
     std::vector<Eigen::Vector2d> ring_px;
-    for (const Eigen::Vector2d& st : face.st) ring_px.push_back(PixelFromSt(st, tex.cols, tex.rows));
+    for (const Eigen::Vector2d& st : face.st)
+      ring_px.push_back(PixelFromSt(st, tex.cols, tex.rows));
     const TextureMapping mapping = TextureMapping::Seed(face);
+    std::vector<cv::Point2d> src, dst;
     for (const Match& m : pm.matches) {
       const Eigen::Vector2d& t = pm.keypoints0[m.i0];
       if (!InsidePolygon2d(ring_px, t)) continue;
-      corr.points2d.push_back(pm.keypoints1[m.i1]);
-      corr.points3d.push_back(mapping.WorldFromPixel(t, tex.cols, tex.rows));
+      src.emplace_back(t.x(), t.y());
+      dst.emplace_back(pm.keypoints1[m.i1].x(), pm.keypoints1[m.i1].y());
+    }
+    matched[f] = static_cast<int>(src.size());
+    std::vector<uchar> keep(src.size(), 1);
+    if (options.homography_threshold_px > 0) {
+      if (static_cast<int>(src.size()) < std::max(4, options.min_facade_inliers)) {
+        keep.assign(src.size(), 0);
+      } else {
+        cv::Mat mask;
+        const cv::Mat h = cv::findHomography(src, dst, cv::RANSAC, options.homography_threshold_px,
+                                             mask, 10000, 0.9999);
+        if (h.empty() || cv::countNonZero(mask) < options.min_facade_inliers) {
+          keep.assign(src.size(), 0);
+        } else {
+          for (size_t i = 0; i < src.size(); ++i) keep[i] = mask.at<uchar>(static_cast<int>(i));
+        }
+      }
+    }
+    for (size_t i = 0; i < src.size(); ++i) {
+      if (!keep[i]) continue;
+      corr.points2d.emplace_back(dst[i].x, dst[i].y);
+      corr.points3d.push_back(
+          mapping.WorldFromPixel(Eigen::Vector2d(src[i].x, src[i].y), tex.cols, tex.rows));
       corr.facade.push_back(static_cast<int>(f));
     }
     kept[f] = std::move(pm);
@@ -325,6 +354,10 @@ LocalizeResult Localize(const LocalizeOptions& options) {
                                             : "the facades folder holds no facade");
   } else {
     result = LocalizeFromCorrespondences(corr, names, normals, points, camera, options);
+  }
+  for (size_t f = 0; f < result.facades.size() && f < matched.size(); ++f) {
+    result.facades[f].verified = result.facades[f].matches;
+    result.facades[f].matches = matched[f];
   }
   result.seconds_extract = extract;
   result.seconds_match = match;
@@ -361,7 +394,8 @@ LocalizeResult Localize(const LocalizeOptions& options) {
     dm.metric = result.success ? Fmt("localized, %.0f inliers, rmse %.2f px", result.num_inliers,
                                      result.rmse_px)
                                : "failed: " + result.reason;
-    const cv::Mat pic = DrawMatches(tex, image, pm.keypoints0, pm.keypoints1, pm.matches, flags, dm);
+    const cv::Mat pic =
+        DrawMatches(tex, image, pm.keypoints0, pm.keypoints1, pm.matches, flags, dm);
     WriteImageRGB(options.viz_file, pic);
   }
   if (result.success && !options.out_file.empty()) {

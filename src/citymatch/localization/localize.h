@@ -25,9 +25,25 @@ struct LocalizeOptions {
   // in the prior ball and sees walls tens of metres away.
   double candidate_range_m = 60.0;
   std::string method = "sift+flann";
-  MethodOptions method_options;
+  // 1600 px (as the benchmark) and 4096 keypoints: at native resolution the
+  // procedural street gave too few matches (5/9 images under 0.5 deg
+  // instead of 8/9).
+  MethodOptions method_options = [] {
+    MethodOptions m;
+    m.resize = 1600;
+    m.max_keypoints = 4096;
+    return m;
+  }();
   std::string out_file;  // pose.json, written only for an accepted pose
   std::string viz_file;  // matches of the facade with most inliers (also on failure)
+
+  // Per-facade verification before pooling: a facade is a plane, so its
+  // true matches obey one texture->image homography (4-point RANSAC, cheap
+  // and robust at low inlier ratios where a pooled 6-point PnP RANSAC would
+  // need ~1e5 samples). Facades with fewer homography inliers contribute
+  // nothing. 0 disables the filter.
+  double homography_threshold_px = 8.0;
+  int min_facade_inliers = 8;
 
   // Pooled PnP + RANSAC.
   double ransac_threshold_px = 8.0;
@@ -40,9 +56,9 @@ struct LocalizeOptions {
   // Smaller principal standard deviation of the inlier pixels, as a fraction
   // of the image diagonal: rejects inliers in a tiny region or on one line.
   double min_inlier_spread = 0.01;
-  double max_center_std_m = 5.0;     // largest per-axis std of the centre
+  double max_center_std_m = 5.0;  // largest per-axis std of the centre
   double max_rotation_std_deg = 3.0;
-  double max_condition = 1e12;       // of the scaled J^T J
+  double max_condition = 1e12;  // of the scaled J^T J
 
   // Texture features may be cached on disk (empty: memory only).
   std::string feature_cache_dir;
@@ -52,8 +68,9 @@ struct LocalizeOptions {
 
 struct FacadeLocalizeStats {
   std::string name;
-  int matches = 0;          // correspondences inside the facade polygon
-  int inliers = 0;          // under the final pose
+  int matches = 0;   // correspondences inside the facade polygon
+  int verified = 0;  // of these, homography inliers (pooled into PnP)
+  int inliers = 0;   // under the final pose
 };
 
 struct LocalizeResult {

@@ -30,8 +30,8 @@ std::string TempDir(const std::string& name) {
 }
 
 void WriteCameraJson(const std::string& path, const Camera& c) {
-  nlohmann::json j = {{"fx", c.K(0, 0)},   {"fy", c.K(1, 1)},      {"cx", c.K(0, 2)},
-                      {"cy", c.K(1, 2)},   {"width", c.width},     {"height", c.height}};
+  nlohmann::json j = {{"fx", c.K(0, 0)}, {"fy", c.K(1, 1)},  {"cx", c.K(0, 2)},
+                      {"cy", c.K(1, 2)}, {"width", c.width}, {"height", c.height}};
   WriteFileAtomic(path, j.dump(2));
 }
 
@@ -84,6 +84,7 @@ class LocalizeProcedural : public ::testing::Test {
       o.prior_radius_m = 20.0;
       o.method = method;
       o.ground_truth = &cam.cam_from_world;
+      o.feature_cache_dir = JoinPath(*dir_, "cache");
       Timer t;
       const LocalizeResult res = Localize(o);
       ++rate.n;
@@ -98,12 +99,12 @@ class LocalizeProcedural : public ::testing::Test {
       }
       int used = 0;
       for (const FacadeLocalizeStats& f : res.facades) used += f.inliers > 0;
-      std::printf("%s %s: %s candidates %d corr %d inliers %d (%d facades) centre err %.3f m "
-                  "rot err %.3f deg std %.3f m rmse %.2f px %.2f s %s\n",
-                  method.c_str(), cam.image_path.c_str(), res.success ? "ok" : "FAIL",
-                  res.num_candidates, res.num_correspondences, res.num_inliers, used, ce, re,
-                  res.center_std_m.maxCoeff(), res.rmse_px, t.ElapsedSeconds(),
-                  res.reason.c_str());
+      std::printf(
+          "%s %s: %s candidates %d corr %d inliers %d (%d facades) centre err %.3f m "
+          "rot err %.3f deg std %.3f m rmse %.2f px %.2f s %s\n",
+          method.c_str(), cam.image_path.c_str(), res.success ? "ok" : "FAIL", res.num_candidates,
+          res.num_correspondences, res.num_inliers, used, ce, re, res.center_std_m.maxCoeff(),
+          res.rmse_px, t.ElapsedSeconds(), res.reason.c_str());
     }
     std::printf("%s: %d / %d images within 0.5 m / 0.5 deg (%d localized)\n", method.c_str(),
                 rate.ok, rate.n, rate.localized);
@@ -133,6 +134,7 @@ TEST_F(LocalizeProcedural, WritesPoseJsonAndViz) {
   o.camera_file = JoinPath(*dir_, "camera.json");
   o.out_file = JoinPath(*dir_, "pose.json");
   o.viz_file = JoinPath(*dir_, "viz.png");
+  o.feature_cache_dir = JoinPath(*dir_, "cache");
   const LocalizeResult res = Localize(o);  // no prior: every facade is a candidate
   ASSERT_TRUE(res.success) << res.reason;
   const nlohmann::json j = nlohmann::json::parse(ReadFile(o.out_file));
@@ -181,8 +183,8 @@ Camera SyntheticCamera() {
 TEST(LocalizeFromCorrespondences, TooFewMatches) {
   PooledCorrespondences c;
   const Camera cam = SyntheticCamera();
-  const Rigid3d pose = LookAt(Eigen::Vector3d(0, 0, 2), Eigen::Vector3d(0, 10, 2),
-                              Eigen::Vector3d::UnitZ());
+  const Rigid3d pose =
+      LookAt(Eigen::Vector3d(0, 0, 2), Eigen::Vector3d(0, 10, 2), Eigen::Vector3d::UnitZ());
   for (int i = 0; i < 5; ++i) {
     const Eigen::Vector3d x(i - 2.0, 15, 1 + i % 2);
     c.points3d.push_back(x);
@@ -198,8 +200,8 @@ TEST(LocalizeFromCorrespondences, PointsOnOneLineAreRejected) {
   PooledCorrespondences c;
   const Camera cam = SyntheticCamera();
   const Eigen::Vector3d o(691000.0, 5336000.0, 515.0);
-  const Rigid3d pose = LookAt(o + Eigen::Vector3d(0, 0, 2), o + Eigen::Vector3d(0, 10, 2),
-                              Eigen::Vector3d::UnitZ());
+  const Rigid3d pose =
+      LookAt(o + Eigen::Vector3d(0, 0, 2), o + Eigen::Vector3d(0, 10, 2), Eigen::Vector3d::UnitZ());
   std::mt19937 rng(3);
   std::normal_distribution<double> noise(0, 0.5);
   for (int i = 0; i < 100; ++i) {
@@ -219,8 +221,8 @@ TEST(LocalizeFromCorrespondences, GoodCorrespondencesOnTwoFacades) {
   PooledCorrespondences c;
   const Camera cam = SyntheticCamera();
   const Eigen::Vector3d o(691000.0, 5336000.0, 515.0);
-  const Rigid3d pose = LookAt(o + Eigen::Vector3d(0, 0, 2), o + Eigen::Vector3d(5, 20, 4),
-                              Eigen::Vector3d::UnitZ());
+  const Rigid3d pose =
+      LookAt(o + Eigen::Vector3d(0, 0, 2), o + Eigen::Vector3d(5, 20, 4), Eigen::Vector3d::UnitZ());
   std::mt19937 rng(3);
   std::uniform_real_distribution<double> u(0, 1);
   std::normal_distribution<double> noise(0, 1.0);

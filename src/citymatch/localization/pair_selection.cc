@@ -13,7 +13,8 @@
 namespace citymatch {
 namespace {
 
-std::vector<Eigen::Vector3d> ClipNearPlane(const std::vector<Eigen::Vector3d>& poly, double near_z) {
+std::vector<Eigen::Vector3d> ClipNearPlane(const std::vector<Eigen::Vector3d>& poly,
+                                           double near_z) {
   std::vector<Eigen::Vector3d> out;
   const size_t n = poly.size();
   for (size_t i = 0; i < n; ++i) {
@@ -158,7 +159,8 @@ std::vector<FaceOcclusion> ComputeOcclusion(const std::vector<std::vector<Eigen:
       for (int x = roi.x; x < roi.x + roi.width; ++x) {
         if (!m[x]) continue;
         ++pixels[f];
-        const Eigen::Vector3d ray = k_inv * Eigen::Vector3d((x + 0.5) / s - 0.5, (y + 0.5) / s - 0.5, 1);
+        const Eigen::Vector3d ray =
+            k_inv * Eigen::Vector3d((x + 0.5) / s - 0.5, (y + 0.5) / s - 0.5, 1);
         const double denom = n.dot(ray);
         // A grazing pixel of the polygon's own edge: treat as at infinity
         // rather than dividing by ~0.
@@ -277,8 +279,8 @@ PairSelectionReport RunPairsSelection(const PairSelectionOptions& options) {
     WriteFileAtomic(options.out_file, FormatTumPairs(SelectedTumPairs(report, facades, cameras)));
   }
   LogInfo("pairs: " + std::to_string(report.pairs.size()) + " pairs from " +
-          std::to_string(report.num_cameras) + " cameras x " +
-          std::to_string(report.num_facades) + " facades");
+          std::to_string(report.num_cameras) + " cameras x " + std::to_string(report.num_facades) +
+          " facades");
   return report;
 }
 

@@ -33,13 +33,13 @@ struct FacadeVisibility {
   // direction from the polygon centroid to the camera centre: 0 = head on,
   // > 90 = seen from behind.
   double view_angle_deg = 0.0;
-  double projected_area_px = 0.0;   // near-clipped polygon, unbounded image plane
-  double in_image_area_px = 0.0;    // ... clipped to the image (Sutherland-Hodgman)
+  double projected_area_px = 0.0;  // near-clipped polygon, unbounded image plane
+  double in_image_area_px = 0.0;   // ... clipped to the image (Sutherland-Hodgman)
   // Without occlusion: in_image_area_px. With occlusion: the pixels the
   // face wins in the z-buffer (the measure synth's coverage counts).
   double visible_area_px = 0.0;
-  double facade_fraction = 0.0;     // visible_area / projected_area
-  double image_coverage = 0.0;      // visible_area / (width * height)
+  double facade_fraction = 0.0;                // visible_area / projected_area
+  double image_coverage = 0.0;                 // visible_area / (width * height)
   std::vector<Eigen::Vector2d> image_polygon;  // in-image polygon, pixels
 };
 
@@ -65,10 +65,10 @@ std::vector<FaceOcclusion> ComputeOcclusion(const std::vector<std::vector<Eigen:
 struct PairSelectionOptions {
   std::string facades_dir;
   std::string cameras_file;
-  std::string out_file;            // seed-format pairs; empty: not written
-  double max_distance_m = 0.0;     // <= 0: no limit
-  double min_visible = 0.02;       // see visible_measure
-  double max_angle_deg = 90.0;     // 90: any front-facing view
+  std::string out_file;         // seed-format pairs; empty: not written
+  double max_distance_m = 0.0;  // <= 0: no limit
+  double min_visible = 0.02;    // see visible_measure
+  double max_angle_deg = 90.0;  // 90: any front-facing view
   bool occlusion = false;
   VisibleMeasure visible_measure = VisibleMeasure::kFacadeFraction;
   // The seed pairs and synth require the whole ring in front of the camera
