@@ -20,6 +20,8 @@
 #include "citymatch/eval/megadepth_benchmark.h"
 #include "citymatch/eval/tum_benchmark.h"
 #include "citymatch/image/image.h"
+#include "citymatch/localization/localize.h"
+#include "citymatch/localization/pair_selection.h"
 #include "citymatch/nn/weights.h"
 #include "citymatch/viz/error_curves.h"
 #include "citymatch/viz/match_image.h"
@@ -380,6 +382,54 @@ int RunCli(int argc, char** argv) {
                       "metres added to every height (height-system differences)")
       ->capture_default_str();
 
+  // pairs
+  PairSelectionOptions ps;
+  std::string ps_measure = "facade";
+  CLI::App* pairs_cmd = app.add_subcommand(
+      "pairs", "facade/camera pairs where the facade is visible (seed pairs format)");
+  pairs_cmd->add_option("--facades", ps.facades_dir, "facades folder (texture_coords.json, images)")
+      ->required();
+  pairs_cmd->add_option("--cameras", ps.cameras_file,
+                        "one line per image: image_path K(9) R(9) t(3) width height")
+      ->required();
+  pairs_cmd->add_option("--out", ps.out_file, "pairs file to write")->required();
+  pairs_cmd->add_option("--max-distance", ps.max_distance_m, "metres (0: no limit)")
+      ->capture_default_str();
+  pairs_cmd->add_option("--min-visible", ps.min_visible,
+                        "least visible fraction (see --visible-measure)")
+      ->capture_default_str();
+  pairs_cmd->add_option("--max-angle", ps.max_angle_deg,
+                        "largest angle between the view and the facade normal (deg)")
+      ->capture_default_str();
+  pairs_cmd->add_flag("--occlusion", ps.occlusion, "drop pairs hidden by other faces (depth test)");
+  pairs_cmd->add_option("--visible-measure", ps_measure,
+                        "facade: visible part of the facade's projection; image: share of the "
+                        "image the facade covers")
+      ->check(CLI::IsMember({"facade", "image"}))
+      ->capture_default_str();
+
+  // localize
+  LocalizeOptions lo;
+  std::vector<double> prior;
+  CLI::App* localize = app.add_subcommand(
+      "localize", "absolute pose of an image from its matches to the model's facades");
+  localize->add_option("--facades", lo.facades_dir, "facades folder (texture_coords.json, images)")
+      ->required();
+  localize->add_option("--image", lo.image_path, "camera image")->required();
+  localize->add_option("--camera", lo.camera_file,
+                       "CAM.json: fx, fy, cx, cy, width, height, optional distortion")
+      ->required();
+  localize->add_option("--prior-position", prior, "E N U of a position prior (model CRS)")
+      ->expected(3);
+  localize->add_option("--prior-radius", lo.prior_radius_m, "metres around the prior")
+      ->capture_default_str();
+  localize->add_option("--method", lo.method, "matching method")->capture_default_str();
+  localize->add_option("--estimator", lo.estimator, "PnP estimator: opencv or magsac")
+      ->check(CLI::IsMember({"opencv", "magsac"}))
+      ->capture_default_str();
+  localize->add_option("--out", lo.out_file, "pose.json (written only for an accepted pose)");
+  localize->add_option("--viz", lo.viz_file, "PNG of the matches of the best facade");
+
   // compare
   CLI::App* compare = app.add_subcommand(
       "compare", "one table (and one error-curve plot) across the results of several evals");
@@ -433,6 +483,32 @@ int RunCli(int argc, char** argv) {
     const ExtractReport report = RunCitygmlExtract(ex);
     std::cout << report.Format();
     return report.ok() ? 0 : 1;
+  }
+  if (pairs_cmd->parsed()) {
+    ps.visible_measure = ParseVisibleMeasure(ps_measure);
+    const PairSelectionReport r = RunPairsSelection(ps);
+    std::cout << "pairs: " << r.pairs.size() << " of " << r.num_facades << " facades x "
+              << r.num_cameras << " cameras; rejected: " << r.rejected_behind << " behind, "
+              << r.rejected_distance << " too far, " << r.rejected_angle << " too oblique, "
+              << r.rejected_visible << " too little visible, " << r.rejected_occluded
+              << " occluded\nwrote " << ps.out_file << "\n";
+    return 0;
+  }
+  if (localize->parsed()) {
+    if (!prior.empty()) {
+      lo.has_prior = true;
+      lo.prior_position = Eigen::Vector3d(prior[0], prior[1], prior[2]);
+    }
+    lo.feature_cache_dir = DefaultFeatureCacheDir();
+    const LocalizeResult r = Localize(lo);
+    std::cout << r.ToJson().dump(2) << "\n";
+    if (!r.success) {
+      std::fprintf(stderr, "citymatch: cannot localize %s: %s\n", lo.image_path.c_str(),
+                   r.reason.c_str());
+      return 3;
+    }
+    if (!lo.out_file.empty()) std::cout << "wrote " << lo.out_file << "\n";
+    return 0;
   }
   if (compare->parsed()) return RunCompare(compare_dirs, compare_format, compare_out, compare_plot);
   if (methods->parsed()) return RunMethods();

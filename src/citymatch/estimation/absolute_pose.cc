@@ -96,19 +96,59 @@ AbsolutePoseReport EstimateAbsolutePose(const std::vector<Eigen::Vector2d>& poin
     report.failure = "RANSAC found no pose";
     return report;
   }
-  if (options.refine && inliers.size() >= 4) {
-    cv::Mat obj_in(static_cast<int>(inliers.size()), 3, CV_64F);
-    cv::Mat img_in(static_cast<int>(inliers.size()), 2, CV_64F);
-    for (size_t j = 0; j < inliers.size(); ++j) {
-      object.row(inliers[j]).copyTo(obj_in.row(static_cast<int>(j)));
-      image.row(inliers[j]).copyTo(img_in.row(static_cast<int>(j)));
-    }
-    rvec.convertTo(rvec, CV_64F);
-    tvec.convertTo(tvec, CV_64F);
-    cv::solvePnPRefineLM(obj_in, img_in, K, dist, rvec, tvec);
-  }
   rvec.convertTo(rvec, CV_64F);
   tvec.convertTo(tvec, CV_64F);
+  // Correspondences within the threshold and in front of the camera.
+  auto count_inliers = [&](const cv::Mat& rv, const cv::Mat& tv) {
+    std::vector<cv::Point2d> projected;
+    cv::projectPoints(object, rv, tv, K, dist, projected);
+    cv::Mat r_mat;
+    cv::Rodrigues(rv, r_mat);
+    int count = 0;
+    for (int i = 0; i < n; ++i) {
+      const double z = r_mat.at<double>(2, 0) * object.at<double>(i, 0) +
+                       r_mat.at<double>(2, 1) * object.at<double>(i, 1) +
+                       r_mat.at<double>(2, 2) * object.at<double>(i, 2) + tv.at<double>(2);
+      const double dx = projected[i].x - image.at<double>(i, 0);
+      const double dy = projected[i].y - image.at<double>(i, 1);
+      if (z > 0 && std::sqrt(dx * dx + dy * dy) < options.ransac_threshold_px) ++count;
+    }
+    return count;
+  };
+  cv::Mat obj_in(static_cast<int>(inliers.size()), 3, CV_64F);
+  cv::Mat img_in(static_cast<int>(inliers.size()), 2, CV_64F);
+  for (size_t j = 0; j < inliers.size(); ++j) {
+    object.row(inliers[j]).copyTo(obj_in.row(static_cast<int>(j)));
+    image.row(inliers[j]).copyTo(img_in.row(static_cast<int>(j)));
+  }
+  if (options.verify_final_pose && inliers.size() >= 4) {
+    cv::Mat rv2, tv2;
+    bool ok2 = false;
+    try {
+      ok2 = cv::solvePnP(obj_in, img_in, K, dist, rv2, tv2, false, cv::SOLVEPNP_SQPNP);
+    } catch (const cv::Exception&) {
+      ok2 = false;
+    }
+    if (ok2) {
+      rv2.convertTo(rv2, CV_64F);
+      tv2.convertTo(tv2, CV_64F);
+      if (count_inliers(rv2, tv2) > count_inliers(rvec, tvec)) {
+        rvec = rv2;
+        tvec = tv2;
+      }
+    }
+  }
+  if (options.refine && inliers.size() >= 4) {
+    cv::Mat rv = rvec.clone(), tv = tvec.clone();
+    cv::solvePnPRefineLM(obj_in, img_in, K, dist, rv, tv);
+    // Levenberg-Marquardt from a poor start can leave the basin; keep the
+    // refinement only when it does not lose inliers (checked always when
+    // verifying, as the reference path has no such check).
+    if (!options.verify_final_pose || count_inliers(rv, tv) >= count_inliers(rvec, tvec)) {
+      rvec = rv;
+      tvec = tv;
+    }
+  }
   const Eigen::Vector3d r(rvec.at<double>(0), rvec.at<double>(1), rvec.at<double>(2));
   const Eigen::Vector3d t(tvec.at<double>(0), tvec.at<double>(1), tvec.at<double>(2));
   if (!r.allFinite() || !t.allFinite()) {

@@ -21,6 +21,13 @@ struct AbsolutePoseOptions {
   // "opencv": solvePnPRansac (the reference); "magsac": OpenCV's USAC with
   // MAGSAC++ scoring (UsacParams, same threshold, iterations, confidence).
   std::string estimator = "opencv";
+  // OpenCV refits the final pose on the inliers of the best minimal sample
+  // and never checks it; with near-planar points that refit can fail
+  // (seen: 34 RANSAC inliers, 0 under the final pose). When set, the final
+  // pose is the best (most inliers under it, in front of the camera) of
+  // OpenCV's and an SQPnP fit on the same inliers. Off by default: the
+  // reference numbers use OpenCV's pose as it is.
+  bool verify_final_pose = false;
 };
 
 struct AbsolutePoseReport {

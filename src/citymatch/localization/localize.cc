@@ -2,6 +2,7 @@
 
 #include <Eigen/Dense>
 #include <algorithm>
+#include <map>
 #include <cmath>
 #include <cstdio>
 #include <opencv2/calib3d.hpp>
@@ -122,6 +123,7 @@ LocalizeResult LocalizeFromCorrespondences(const PooledCorrespondences& corr,
   pnp.max_iterations = options.ransac_iterations;
   pnp.confidence = options.ransac_confidence;
   pnp.refine = true;
+  pnp.verify_final_pose = true;
   pnp.estimator = options.estimator;
   const AbsolutePoseReport est = EstimateAbsolutePose(corr.points2d, corr.points3d, camera, pnp);
   if (!est.success) return finish(result, "PnP + RANSAC failed: " + est.failure);
@@ -131,6 +133,34 @@ LocalizeResult LocalizeFromCorrespondences(const PooledCorrespondences& corr,
   const Eigen::Vector3d origin = CentroidOf(corr.points3d);
   Rigid3d pose = est.cam_from_world;
   std::vector<int> inliers = InliersUnder(corr, camera, pose, origin, options.ransac_threshold_px);
+  // Each facade is a plane, and for coplanar points a pose exists that puts
+  // them all BEHIND the camera with the same projections; RANSAC (which
+  // checks no cheirality) can settle on it. The per-facade verified sets are
+  // nearly outlier-free, so a planar fit on each is a second hypothesis;
+  // the pose with most inliers in front of the camera wins.
+  {
+    std::map<int, std::vector<int>> by_facade;
+    for (int i = 0; i < n; ++i) by_facade[corr.facade[i]].push_back(i);
+    for (const auto& [f, idx] : by_facade) {
+      if (static_cast<int>(idx.size()) < std::max(6, options.min_facade_inliers)) continue;
+      std::vector<Eigen::Vector2d> p2;
+      std::vector<Eigen::Vector3d> p3;
+      for (int i : idx) {
+        p2.push_back(corr.points2d[i]);
+        p3.push_back(corr.points3d[i]);
+      }
+      AbsolutePoseOptions one = pnp;
+      one.max_iterations = 200;
+      const AbsolutePoseReport r = EstimateAbsolutePose(p2, p3, camera, one);
+      if (!r.success) continue;
+      std::vector<int> cand =
+          InliersUnder(corr, camera, r.cam_from_world, origin, options.ransac_threshold_px);
+      if (cand.size() > inliers.size()) {
+        inliers = std::move(cand);
+        pose = r.cam_from_world;
+      }
+    }
+  }
   for (int round = 0; round < 3 && static_cast<int>(inliers.size()) >= 6; ++round) {
     std::vector<Eigen::Vector2d> p2;
     std::vector<Eigen::Vector3d> p3;
