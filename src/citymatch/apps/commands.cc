@@ -273,6 +273,7 @@ int RunCli(int argc, char** argv) {
   eval_tum->add_option("--viz", tum_viz, "write match pictures of the first N pairs to OUT/viz");
 
   HPatchesEvalOptions hp;
+  hp.cache_dir = DefaultFeatureCacheDir();
   std::string hp_out;
   CLI::App* eval_hp = eval->add_subcommand(
       "hpatches", "HPatches homographies with the glue-factory protocol (PROTOCOLS.md)");
@@ -290,10 +291,13 @@ int RunCli(int argc, char** argv) {
       ->capture_default_str();
   eval_hp->add_option("--jobs", hp.jobs, "pairs evaluated in parallel (default: all cores)");
   eval_hp->add_flag("--overwrite", hp.overwrite, "recompute pairs already stored in --out");
+  eval_hp->add_option("--cache-dir", hp.cache_dir,
+                      "feature/match cache (default ~/.cache/citymatch/features; '' disables)");
   int hp_viz = 0;
   eval_hp->add_option("--viz", hp_viz, "write match pictures of the first N pairs to OUT/viz");
 
   MegaDepthEvalOptions md;
+  md.cache_dir = DefaultFeatureCacheDir();
   std::string md_out;
   CLI::App* eval_md = eval->add_subcommand(
       "megadepth1500",
@@ -315,6 +319,8 @@ int RunCli(int argc, char** argv) {
       ->capture_default_str();
   eval_md->add_option("--jobs", md.jobs, "pairs evaluated in parallel (default: all cores)");
   eval_md->add_flag("--overwrite", md.overwrite, "recompute pairs already stored in --out");
+  eval_md->add_option("--cache-dir", md.cache_dir,
+                      "feature/match cache (default ~/.cache/citymatch/features; '' disables)");
   int md_viz = 0;
   eval_md->add_option("--viz", md_viz, "write match pictures of the first N pairs to OUT/viz");
 

@@ -237,7 +237,7 @@ std::vector<PairPicture> HPatchesPairPictures(const HPatchesEvalOptions& options
   const std::vector<HPatchesPair> pairs = ListHPatchesPairs(options.data_dir, options.subset);
   const MethodOptions method_options = HPatchesMethodOptions(options);
   const std::unique_ptr<Method> method = CreateMethod(options.method, method_options);
-  FeatureCache cache(options.out_dir.empty() ? "" : JoinPath(options.out_dir, "features"),
+  FeatureCache cache(options.cache_dir,
                      MethodConfigString(options.method, method_options));
   std::vector<PairPicture> out;
   for (int i = 0; i < std::min<int>(n, pairs.size()); ++i) {
@@ -315,7 +315,7 @@ HPatchesEvalResult RunHPatchesEval(const HPatchesEvalOptions& options) {
     config << "|pairs=" << pairs.size() << ":" << HashHex(list.str());
   }
 
-  FeatureCache cache(options.out_dir.empty() ? "" : JoinPath(options.out_dir, "features"),
+  FeatureCache cache(options.cache_dir,
                      method_config);
   auto evaluate = [&](int i) -> json {
     const HPatchesPair& pair = pairs[i];

@@ -15,6 +15,9 @@ namespace citymatch {
 const std::vector<double>& HPatchesSweepThresholds();
 
 struct HPatchesEvalOptions {
+  // On-disk feature and match cache shared across runs (the CLI passes
+  // DefaultFeatureCacheDir()); empty: memory only.
+  std::string cache_dir;
   std::string data_dir;  // holds hpatches-sequences-release/ (or is it)
   std::string method;
   std::string subset;                // "", "i" or "v"

@@ -335,6 +335,7 @@ TEST(HPatchesBenchmark, ResumeAfterLostAndCorruptRecords) {
   TempDir dir;
   HPatchesEvalOptions o = GraffitiOptions();
   o.out_dir = dir.path();
+  o.cache_dir = JoinPath(dir.path(), "features");
   const HPatchesEvalResult first = RunHPatchesEval(o);
   ASSERT_TRUE(FileExists(JoinPath(dir.path(), "summary.json")));
   ASSERT_TRUE(FileExists(JoinPath(dir.path(), "pairs.jsonl")));
@@ -348,7 +349,7 @@ TEST(HPatchesBenchmark, ResumeAfterLostAndCorruptRecords) {
     if (e.path().extension() == ".json") record_files.push_back(e.path());
   }
   for (const auto& e : fs::recursive_directory_iterator(JoinPath(dir.path(), "features"))) {
-    if (e.is_regular_file()) feature_files.push_back(e.path());
+    if (e.path().extension() == ".feat") feature_files.push_back(e.path());
   }
   ASSERT_EQ(record_files.size(), 5u);
   ASSERT_EQ(feature_files.size(), 6u);  // image 1 once for its five pairs

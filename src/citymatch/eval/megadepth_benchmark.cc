@@ -262,7 +262,7 @@ std::vector<PairPicture> MegaDepthPairPictures(const MegaDepthEvalOptions& optio
   CalibratedPairsDataset dataset = LoadCalibratedPairs(options.data_dir, options.pairs);
   const MethodOptions mo = MegaDepthMethodOptions(options.resize);
   const std::unique_ptr<Method> method = CreateMethod(options.method, mo);
-  FeatureCache cache(options.out_dir.empty() ? "" : JoinPath(options.out_dir, "features"),
+  FeatureCache cache(options.cache_dir,
                      MethodConfigString(options.method, mo));
   std::vector<PairPicture> out;
   for (int i = 0; i < std::min<int>(n, dataset.pairs.size()); ++i) {
@@ -323,7 +323,7 @@ MegaDepthEvalResult RunMegaDepthEval(const MegaDepthEvalOptions& options) {
   config += "|pairs=" + HashHex(FormatCalibratedPairs(dataset.pairs));
   for (const CalibratedPair& p : dataset.pairs) config += "|" + p.name0 + "," + p.name1;
 
-  FeatureCache cache(options.out_dir.empty() ? "" : JoinPath(options.out_dir, "features"),
+  FeatureCache cache(options.cache_dir,
                      method_config);
 
   auto evaluate = [&](int i) -> json {

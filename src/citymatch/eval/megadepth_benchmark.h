@@ -18,6 +18,9 @@ namespace citymatch {
 // its long side is `resize`, upscaling small ones too (the 640x480 temple
 // images become 1600x1200), and so does this benchmark.
 struct MegaDepthEvalOptions {
+  // On-disk feature and match cache shared across runs (the CLI passes
+  // DefaultFeatureCacheDir()); empty: memory only.
+  std::string cache_dir;
   std::string data_dir;                        // holds images/ and the pairs file
   std::string pairs = "pairs_calibrated.txt";  // relative to data_dir unless absolute
   std::string method;

@@ -248,11 +248,14 @@ std::shared_ptr<const FeatureCache::Entry> FeatureCache::Get(
   if (!owner) return future.get();
   try {
     std::string disk_path;
+    std::string entry_key;
     if (!dir_.empty()) {
       const std::string key = HashHex(method_config_ + "|" + HashHex(ReadFile(image_path)));
       disk_path = JoinPath(dir_, key + ".feat");
+      entry_key = key;
       if (FileExists(disk_path)) {
         auto entry = std::make_shared<Entry>();
+        entry->key = entry_key;
         if (DecodeFeatures(ReadFile(disk_path), &entry->features, &entry->extract_seconds)) {
           ++disk_hits_;
           promise.set_value(entry);
@@ -262,6 +265,7 @@ std::shared_ptr<const FeatureCache::Entry> FeatureCache::Get(
       }
     }
     auto entry = std::make_shared<Entry>();
+    entry->key = entry_key;
     const cv::Mat rgb = load();
     Timer timer;
     entry->features = method.Extract(rgb);
@@ -278,6 +282,72 @@ std::shared_ptr<const FeatureCache::Entry> FeatureCache::Get(
     entries_.erase(image_path);
   }
   return future.get();
+}
+
+namespace {
+constexpr char kMatchMagic[8] = {'C', 'M', 'M', 'A', 'T', 'C', '1', '\0'};
+}  // namespace
+
+std::string EncodeMatches(const Matches& m, double seconds) {
+  std::string payload;
+  const uint64_t n = m.size();
+  Put(&payload, n);
+  for (const Match& x : m) {
+    const int32_t i0 = x.i0, i1 = x.i1;
+    Put(&payload, i0);
+    Put(&payload, i1);
+    Put(&payload, x.score);
+  }
+  Put(&payload, seconds);
+  std::string out(kMatchMagic, sizeof(kMatchMagic));
+  out += payload;
+  out += HashHex(payload);
+  return out;
+}
+
+bool DecodeMatches(const std::string& bytes, Matches* m, double* seconds) {
+  if (bytes.size() < sizeof(kMatchMagic) + 16) return false;
+  if (std::memcmp(bytes.data(), kMatchMagic, sizeof(kMatchMagic)) != 0) return false;
+  const std::string payload =
+      bytes.substr(sizeof(kMatchMagic), bytes.size() - sizeof(kMatchMagic) - 16);
+  if (HashHex(payload) != bytes.substr(bytes.size() - 16)) return false;
+  Reader r(payload);
+  uint64_t n = 0;
+  if (!r.Get(&n) || n > payload.size() / 12) return false;
+  Matches out(n);
+  for (Match& x : out) {
+    int32_t i0, i1;
+    if (!r.Get(&i0) || !r.Get(&i1) || !r.Get(&x.score)) return false;
+    x.i0 = i0;
+    x.i1 = i1;
+  }
+  if (!r.Get(seconds) || r.pos() != payload.size()) return false;
+  *m = std::move(out);
+  return true;
+}
+
+std::shared_ptr<const FeatureCache::MatchEntry> FeatureCache::GetMatches(const Entry& f0,
+                                                                         const Entry& f1,
+                                                                         const Method& method) {
+  std::string disk_path;
+  if (!dir_.empty() && !f0.key.empty() && !f1.key.empty()) {
+    disk_path = JoinPath(dir_, HashHex(method_config_ + "|" + f0.key + "|" + f1.key) + ".match");
+    if (FileExists(disk_path)) {
+      auto entry = std::make_shared<MatchEntry>();
+      if (DecodeMatches(ReadFile(disk_path), &entry->matches, &entry->match_seconds)) {
+        return entry;
+      }
+      LogWarning(disk_path + ": corrupt match cache entry, matching again");
+    }
+  }
+  auto entry = std::make_shared<MatchEntry>();
+  Timer timer;
+  entry->matches = method.MatchFeatures(f0.features, f1.features);
+  entry->match_seconds = timer.ElapsedSeconds();
+  if (!disk_path.empty()) {
+    WriteFileAtomic(disk_path, EncodeMatches(entry->matches, entry->match_seconds));
+  }
+  return entry;
 }
 
 PairMatches MatchImagePair(const Method& method, FeatureCache& cache, const std::string& path0,
@@ -299,9 +369,9 @@ PairMatches MatchImagePair(const Method& method, FeatureCache& cache, const std:
   }
   const auto f0 = cache.Get(path0, [&] { return LoadImageRGB(path0); }, method);
   const auto f1 = cache.Get(path1, [&] { return LoadImageRGB(path1); }, method);
-  Timer timer;
-  pm.matches = method.MatchFeatures(f0->features, f1->features);
-  pm.match_seconds = timer.ElapsedSeconds();
+  const auto m = cache.GetMatches(*f0, *f1, method);
+  pm.matches = m->matches;
+  pm.match_seconds = m->match_seconds;
   pm.extract_seconds = f0->extract_seconds + f1->extract_seconds;
   pm.keypoints0 = f0->features.keypoints;
   pm.keypoints1 = f1->features.keypoints;

@@ -51,11 +51,23 @@ class FeatureCache {
   struct Entry {
     Features features;
     double extract_seconds = 0.0;  // as measured when it was extracted
+    std::string key;               // content key (empty when not on disk)
   };
   // `load` decodes the image; it is called only when the features are not
   // cached.
   std::shared_ptr<const Entry> Get(const std::string& image_path,
                                    const std::function<cv::Mat()>& load, const Method& method);
+
+  // The matches of two cached images, kept on disk beside the features
+  // (matching is deterministic), with the matching time measured when they
+  // were computed: a rerun, or a resumed run, reproduces every number of
+  // the first, timings included.
+  struct MatchEntry {
+    Matches matches;
+    double match_seconds = 0.0;
+  };
+  std::shared_ptr<const MatchEntry> GetMatches(const Entry& f0, const Entry& f1,
+                                               const Method& method);
 
   int disk_hits() const { return disk_hits_; }
   int extractions() const { return extractions_; }
@@ -89,6 +101,9 @@ struct PairPicture {
 // returns false for anything malformed.
 std::string EncodeFeatures(const Features& f, double extract_seconds);
 bool DecodeFeatures(const std::string& bytes, Features* f, double* extract_seconds);
+
+std::string EncodeMatches(const Matches& m, double seconds);
+bool DecodeMatches(const std::string& bytes, Matches* m, double* seconds);
 
 // 64-bit FNV-1a of a byte string, as 16 hex digits (cache keys).
 std::string HashHex(const std::string& bytes);

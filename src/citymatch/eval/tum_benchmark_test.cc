@@ -168,8 +168,19 @@ TEST(TumEvalEndToEnd, ResumeAndJobsGiveIdenticalResults) {
   const TumEvalResult first = RunTumEval(o);
   const std::string first_summary = ReadFile((out / "summary.json").string());
 
-  // Simulate an interrupted run: drop two records, corrupt a third and a
-  // cached feature file; the rerun (2 jobs) must recompute them.
+  // An interrupted run loses the records of the pairs in flight: with the
+  // feature and match caches intact, the rerun reproduces summary.json byte
+  // for byte, timings included (they are stored with the cached entries).
+  fs::path records_dir;
+  for (const auto& e : fs::directory_iterator(out / "records")) records_dir = e.path();
+  ASSERT_FALSE(records_dir.empty());
+  fs::remove(records_dir / "0.json");
+  fs::remove(records_dir / "3.json");
+  RunTumEval(o);
+  EXPECT_EQ(first_summary, ReadFile((out / "summary.json").string()));
+
+  // Lost and corrupt records and a corrupt cached feature file: the rerun
+  // (2 jobs) recomputes them; every result except the timings is the same.
   fs::path record_dir;
   for (const auto& e : fs::directory_iterator(out / "records")) record_dir = e.path();
   ASSERT_FALSE(record_dir.empty());
