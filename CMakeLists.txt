@@ -20,6 +20,20 @@ find_package(Threads REQUIRED)
 find_package(Torch REQUIRED)
 # CityGML reading (libcitygml) and coordinate transformations (PROJ).
 find_package(citygml REQUIRED)
+# Debian's citygml config links /usr/lib/.../libgdal.so, which only
+# libgdal-dev provides; fall back to the versioned runtime library.
+get_target_property(_citygml_libs citygml::citygml INTERFACE_LINK_LIBRARIES)
+set(_citygml_fixed)
+foreach(lib ${_citygml_libs})
+  if(lib MATCHES "\\.so$" AND NOT EXISTS "${lib}")
+    file(GLOB _versioned "${lib}.[0-9]*")
+    if(_versioned)
+      list(GET _versioned 0 lib)
+    endif()
+  endif()
+  list(APPEND _citygml_fixed "${lib}")
+endforeach()
+set_target_properties(citygml::citygml PROPERTIES INTERFACE_LINK_LIBRARIES "${_citygml_fixed}")
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(PROJ REQUIRED IMPORTED_TARGET proj)
 

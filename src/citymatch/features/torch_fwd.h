@@ -1,0 +1,28 @@
+#pragma once
+
+// Torch-free declarations for the learned extractors' public headers, so
+// that code using SuperPoint / DISK does not have to compile <torch/...>.
+
+#include <cstdint>
+#include <map>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace at {
+class Tensor;
+}  // namespace at
+
+namespace citymatch {
+
+// The same alias as in citymatch/nn/checkpoint.h (torch::Tensor is at::Tensor).
+using StateDict = std::map<std::string, at::Tensor>;
+
+// Parameter names and shapes in the official state_dict order.
+using ParameterShapes = std::vector<std::pair<std::string, std::vector<int64_t>>>;
+
+// Sets LibTorch's intra-op thread count to the number of hardware threads,
+// once per process (later calls do nothing).
+void ConfigureTorchThreads();
+
+}  // namespace citymatch
