@@ -3,6 +3,7 @@
 #include "citymatch/core/error.h"
 #include "citymatch/core/timer.h"
 #include "citymatch/matching/registry_internal.h"
+#include "citymatch/nn/weights.h"
 
 namespace citymatch {
 
@@ -33,6 +34,22 @@ PairMatches Method::MatchPair(const cv::Mat& rgb0, const cv::Mat& rgb1,
   return out;
 }
 
+namespace {
+
+MethodInfo LearnedMethodInfo(const std::string& name, const std::string& weights,
+                             const std::string& description) {
+  MethodInfo info{name, description, true, ""};
+  try {
+    ResolveWeights(weights);
+  } catch (const Error& e) {
+    info.available = false;
+    info.missing_reason = e.what();
+  }
+  return info;
+}
+
+}  // namespace
+
 std::vector<MethodInfo> ListMethods() {
   return {
       {"sift+flann", "OpenCV SIFT (RootSIFT, 2048 kp) + FLANN kd-tree, ratio 0.7", true, ""},
@@ -40,6 +57,9 @@ std::vector<MethodInfo> ListMethods() {
       {"akaze+nn", "OpenCV AKAZE (2048 strongest) + brute-force Hamming, cross-check", true, ""},
       {"oracle", "matches generated from the ground-truth geometry (validates the evaluation)",
        true, ""},
+      LearnedMethodInfo("superpoint+nn", "superpoint",
+                        "SuperPoint (MagicLeap v1, 2048 kp) + mutual nearest neighbour"),
+      LearnedMethodInfo("disk+nn", "disk", "DISK (depth, 2048 kp) + mutual nearest neighbour"),
   };
 }
 
@@ -48,6 +68,9 @@ std::unique_ptr<Method> CreateMethod(const std::string& name, const MethodOption
     return internal::CreateClassicalMethod(name, options);
   }
   if (name == "oracle") return internal::CreateOracleMethod(options);
+  if (name == "superpoint+nn" || name == "disk+nn") {
+    return internal::CreateLearnedNnMethod(name, options);
+  }
   std::string known;
   for (const MethodInfo& m : ListMethods()) known += (known.empty() ? "" : ", ") + m.name;
   ThrowError("unknown method '" + name + "' (known: " + known + ")");

@@ -20,6 +20,8 @@ struct MethodOptions {
   int max_keypoints = 2048;
   bool black_white_mask = true; // classical extractors skip pure black/white areas
   double ratio = 0.7;           // sift+flann ratio test
+  double nn_ratio = 0.0;        // superpoint+nn / disk+nn ratio test (<= 0: off, glue-factory)
+  double nn_distance = 0.0;     // their L2 descriptor distance threshold (<= 0: off)
 };
 
 // Ground truth of a pair, for methods that are defined from it (oracle).

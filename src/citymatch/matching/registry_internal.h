@@ -13,6 +13,10 @@ std::unique_ptr<Method> CreateClassicalMethod(const std::string& name,
                                               const MethodOptions& options);
 // oracle_method.cc
 std::unique_ptr<Method> CreateOracleMethod(const MethodOptions& options);
+// learned_nn_method.cc: "superpoint+nn", "disk+nn" (loads the weights; Error
+// from the weights manager when they are missing).
+std::unique_ptr<Method> CreateLearnedNnMethod(const std::string& name,
+                                              const MethodOptions& options);
 
 }  // namespace internal
 }  // namespace citymatch
