@@ -1,0 +1,102 @@
+#pragma once
+
+// Test-only: the crop of boat1 the fixtures were made on, the fixtures, the
+// weight files and the deterministic synthetic weights of
+// scripts/fixtures/make_aliked_xfeat_fixtures.py.
+
+#include <torch/torch.h>
+
+#include <cmath>
+#include <opencv2/core.hpp>
+#include <string>
+#include <vector>
+
+#include "citymatch/core/file_util.h"
+#include "citymatch/features/features.h"
+#include "citymatch/image/image.h"
+#include "citymatch/nn/torch_fixture_test_util.h"
+
+namespace citymatch {
+namespace testing_util {
+
+inline std::string FeaturesTestdata(const std::string& file) {
+  return JoinPath(JoinPath(DirName(__FILE__), "testdata"), file);
+}
+
+inline std::string SharedWeights(const std::string& file) {
+  return std::string(CITYMATCH_SHARED_DIR) + "/weights/" + file;
+}
+
+// The 320x240 crop at (200, 100) of boat1.png as float RGB in [0, 1].
+inline cv::Mat BoatCrop() {
+  const cv::Mat rgb =
+      LoadImageRGB(std::string(CITYMATCH_SHARED_DIR) + "/data/boat/boat1.png");
+  return ToFloat(rgb(cv::Rect(200, 100, 320, 240)).clone());
+}
+
+inline double ImageSum(const cv::Mat& rgb_float) {
+  const cv::Scalar s = cv::sum(rgb_float);
+  return s[0] + s[1] + s[2];
+}
+
+inline int NameSeed(const std::string& name) {
+  int seed = 0;
+  for (size_t j = 0; j < name.size(); ++j) {
+    seed = (seed + static_cast<int>(j + 1) * static_cast<unsigned char>(name[j])) % 9973;
+  }
+  return seed;
+}
+
+// See synthetic_tensor() in the fixture script.
+inline torch::Tensor SyntheticTensor(const std::string& name, const std::vector<int64_t>& shape) {
+  int64_t numel = 1;
+  for (int64_t s : shape) numel *= s;
+  const double s = 0.013 * NameSeed(name) + 0.5;
+  auto ends_with = [&](const std::string& suffix) {
+    return name.size() >= suffix.size() &&
+           name.compare(name.size() - suffix.size(), suffix.size(), suffix) == 0;
+  };
+  torch::Tensor t = torch::empty({numel}, torch::kFloat);
+  float* p = t.data_ptr<float>();
+  for (int64_t i = 0; i < numel; ++i) {
+    const double base = std::sin(0.7 * static_cast<double>(i) + s);
+    double v;
+    if (ends_with("running_var")) {
+      v = 1.0 + 0.25 * base;
+    } else if (ends_with("running_mean")) {
+      v = 0.05 * base;
+    } else if (shape.size() == 1) {
+      v = ends_with(".weight") ? 1.0 + 0.1 * base : 0.05 * base;
+    } else {
+      v = base * std::sqrt(3.0 / static_cast<double>(numel / shape[0]));
+    }
+    p[i] = static_cast<float>(v);
+  }
+  return t.view(shape);
+}
+
+inline double MaxAbsDiff(const torch::Tensor& a, const torch::Tensor& b) {
+  if (a.numel() == 0 && b.numel() == 0) return 0.0;
+  return (a - b).abs().max().item<double>();
+}
+
+inline torch::Tensor KeypointsTensor(const Features& f) {
+  torch::Tensor t = torch::empty({static_cast<int64_t>(f.size()), 2}, torch::kFloat);
+  for (size_t i = 0; i < f.size(); ++i) {
+    t[i][0] = static_cast<float>(f.keypoints[i].x());
+    t[i][1] = static_cast<float>(f.keypoints[i].y());
+  }
+  return t;
+}
+
+inline torch::Tensor ScoresTensor(const Features& f) {
+  return torch::tensor(std::vector<float>(f.scores.begin(), f.scores.end()));
+}
+
+inline torch::Tensor DescriptorRows(const Features& f, int64_t rows) {
+  rows = std::min<int64_t>(rows, f.descriptors.rows);
+  return torch::from_blob(f.descriptors.data, {rows, f.descriptors.cols}, torch::kFloat).clone();
+}
+
+}  // namespace testing_util
+}  // namespace citymatch
