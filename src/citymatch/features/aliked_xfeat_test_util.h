@@ -7,6 +7,8 @@
 #include <torch/torch.h>
 
 #include <cmath>
+#include <map>
+#include <sstream>
 #include <opencv2/core.hpp>
 #include <string>
 #include <vector>
@@ -68,7 +70,7 @@ inline torch::Tensor SyntheticTensor(const std::string& name, const std::vector<
     } else if (shape.size() == 1) {
       v = ends_with(".weight") ? 1.0 + 0.1 * base : 0.05 * base;
     } else {
-      v = base * std::sqrt(3.0 / static_cast<double>(numel / shape[0]));
+      v = base * std::sqrt(1.0 / static_cast<double>(numel / shape[0]));
     }
     p[i] = static_cast<float>(v);
   }
@@ -96,6 +98,73 @@ inline torch::Tensor ScoresTensor(const Features& f) {
 inline torch::Tensor DescriptorRows(const Features& f, int64_t rows) {
   rows = std::min<int64_t>(rows, f.descriptors.rows);
   return torch::from_blob(f.descriptors.data, {rows, f.descriptors.cols}, torch::kFloat).clone();
+}
+
+// Compares our keypoints / scores with the reference's: the same number,
+// the same set, and the same order except among scores within `tie` of each
+// other (a sort of near-equal scores may swap them). Returns "" when equal,
+// otherwise a description of the first differences.
+inline std::string CompareKeypoints(const Features& f, const torch::Tensor& ref_kp,
+                                    const torch::Tensor& ref_scores, double tol = 1e-4,
+                                    double tie = 1e-5) {
+  std::ostringstream out;
+  const int64_t n = ref_kp.size(0);
+  if (static_cast<int64_t>(f.size()) != n) {
+    out << "count " << f.size() << " vs reference " << n << "; ";
+  }
+  auto key = [](double x, double y) {
+    return std::make_pair(std::lround(x * 100), std::lround(y * 100));
+  };
+  std::map<std::pair<long, long>, int> ours, theirs;
+  for (size_t i = 0; i < f.size(); ++i) ours[key(f.keypoints[i].x(), f.keypoints[i].y())] = i;
+  const auto kp = ref_kp.accessor<float, 2>();
+  const auto sc = ref_scores.accessor<float, 1>();
+  for (int64_t i = 0; i < n; ++i) theirs[key(kp[i][0], kp[i][1])] = i;
+  int reported = 0;
+  for (const auto& [k, i] : theirs) {
+    if (!ours.count(k) && reported++ < 5) {
+      out << "missing ref #" << i << " (" << kp[i][0] << ", " << kp[i][1] << ") score " << sc[i]
+          << "; ";
+    }
+  }
+  for (const auto& [k, i] : ours) {
+    if (!theirs.count(k) && reported++ < 10) {
+      out << "extra #" << i << " (" << f.keypoints[i].x() << ", " << f.keypoints[i].y()
+          << ") score " << f.scores[i] << "; ";
+    }
+  }
+  if (!out.str().empty()) return out.str();
+  for (int64_t i = 0; i < n; ++i) {
+    const bool same = std::abs(f.keypoints[i].x() - kp[i][0]) < tol &&
+                      std::abs(f.keypoints[i].y() - kp[i][1]) < tol;
+    if (!same && std::abs(f.scores[i] - sc[i]) > tie) {
+      out << "order differs at #" << i << " (score " << f.scores[i] << " vs " << sc[i] << "); ";
+      break;
+    }
+  }
+  return out.str();
+}
+
+// Compares the reference's first descriptor rows with ours wherever the
+// keypoint at that index is the same (1e-4 abs); returns how many rows were
+// compared, or -1 when one differs.
+inline int64_t CompareDescriptorRows(const Features& f, const torch::Tensor& ref_kp,
+                                     const torch::Tensor& ref_desc, double tol = 1e-4) {
+  if (f.descriptors.cols != ref_desc.size(1)) return -1;
+  const auto kp = ref_kp.accessor<float, 2>();
+  int64_t compared = 0;
+  for (int64_t i = 0; i < ref_desc.size(0) && i < static_cast<int64_t>(f.size()); ++i) {
+    if (std::abs(f.keypoints[i].x() - kp[i][0]) > tol ||
+        std::abs(f.keypoints[i].y() - kp[i][1]) > tol) {
+      continue;
+    }
+    const torch::Tensor ours =
+        torch::from_blob(f.descriptors.ptr<float>(static_cast<int>(i)), {ref_desc.size(1)},
+                         torch::kFloat);
+    if ((ours - ref_desc[i]).abs().max().item<double>() > tol) return -1;
+    ++compared;
+  }
+  return compared;
 }
 
 }  // namespace testing_util

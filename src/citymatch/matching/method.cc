@@ -3,6 +3,7 @@
 #include "citymatch/core/error.h"
 #include "citymatch/core/timer.h"
 #include "citymatch/matching/registry_internal.h"
+#include "citymatch/nn/weights.h"
 
 namespace citymatch {
 
@@ -33,6 +34,23 @@ PairMatches Method::MatchPair(const cv::Mat& rgb0, const cv::Mat& rgb1,
   return out;
 }
 
+namespace {
+
+MethodInfo LearnedInfo(const std::string& name, const std::string& description) {
+  const std::string weights = internal::LearnedNnWeightsName(name);
+  MethodInfo info{name, description, WeightsPresent(weights), ""};
+  if (!info.available) {
+    try {
+      ResolveWeights(weights);
+    } catch (const Error& e) {
+      info.missing_reason = e.what();
+    }
+  }
+  return info;
+}
+
+}  // namespace
+
 std::vector<MethodInfo> ListMethods() {
   return {
       {"sift+flann", "OpenCV SIFT (RootSIFT, 2048 kp) + FLANN kd-tree, ratio 0.7", true, ""},
@@ -40,6 +58,11 @@ std::vector<MethodInfo> ListMethods() {
       {"akaze+nn", "OpenCV AKAZE (2048 strongest) + brute-force Hamming, cross-check", true, ""},
       {"oracle", "matches generated from the ground-truth geometry (validates the evaluation)",
        true, ""},
+      LearnedInfo("aliked+nn",
+                  "ALIKED-n16 (LightGlue configuration: threshold 0.2, NMS radius 2, at most "
+                  "max_keypoints) + mutual nearest neighbour"),
+      LearnedInfo("xfeat+nn", "XFeat sparse (top max_keypoints, threshold 0.05) + mutual "
+                              "nearest neighbour"),
   };
 }
 
@@ -48,6 +71,9 @@ std::unique_ptr<Method> CreateMethod(const std::string& name, const MethodOption
     return internal::CreateClassicalMethod(name, options);
   }
   if (name == "oracle") return internal::CreateOracleMethod(options);
+  if (name == "aliked+nn" || name == "xfeat+nn") {
+    return internal::CreateLearnedNnMethod(name, options);
+  }
   std::string known;
   for (const MethodInfo& m : ListMethods()) known += (known.empty() ? "" : ", ") + m.name;
   ThrowError("unknown method '" + name + "' (known: " + known + ")");

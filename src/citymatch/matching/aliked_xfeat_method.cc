@@ -1,0 +1,118 @@
+// aliked+nn and xfeat+nn: glue-factory's resize (MethodOptions), the learned
+// extractor on float RGB, keypoints mapped back to the original resolution,
+// and mutual nearest neighbours on the L2-normalised descriptors.
+//
+// The mutual-NN matcher is private to this file until the shared one
+// (matching/nn_matcher, branch h-spdisk) lands.
+#include <torch/torch.h>
+
+#include <opencv2/imgproc.hpp>
+
+#include "citymatch/core/error.h"
+#include "citymatch/features/aliked.h"
+#include "citymatch/features/xfeat.h"
+#include "citymatch/image/image.h"
+#include "citymatch/matching/registry_internal.h"
+#include "citymatch/nn/checkpoint.h"
+#include "citymatch/nn/weights.h"
+
+namespace citymatch {
+namespace internal {
+namespace {
+
+// Mutual nearest neighbours by cosine similarity (the descriptors are unit
+// vectors); the score is the similarity.
+Matches MutualNearestNeighbours(const cv::Mat& d0, const cv::Mat& d1) {
+  Matches matches;
+  if (d0.rows == 0 || d1.rows == 0) return matches;
+  if (d0.type() != CV_32F || d1.type() != CV_32F || d0.cols != d1.cols) {
+    ThrowError("mutual NN: descriptors must be CV_32F of equal width");
+  }
+  torch::InferenceMode guard;
+  const cv::Mat c0 = d0.isContinuous() ? d0 : d0.clone();
+  const cv::Mat c1 = d1.isContinuous() ? d1 : d1.clone();
+  const torch::Tensor t0 = torch::from_blob(c0.data, {c0.rows, c0.cols}, torch::kFloat);
+  const torch::Tensor t1 = torch::from_blob(c1.data, {c1.rows, c1.cols}, torch::kFloat);
+  const torch::Tensor sim = torch::matmul(t0, t1.t());
+  const auto [best01_val, best01] = sim.max(1);
+  const torch::Tensor best10 = std::get<1>(sim.max(0));
+  const torch::Tensor idx0 = torch::arange(c0.rows, torch::kLong);
+  const torch::Tensor mutual = best10.index({best01}) == idx0;
+  const torch::Tensor i0 = idx0.index({mutual}).contiguous();
+  const torch::Tensor i1 = best01.index({mutual}).contiguous();
+  const torch::Tensor s = best01_val.index({mutual}).contiguous();
+  matches.reserve(i0.size(0));
+  for (int64_t k = 0; k < i0.size(0); ++k) {
+    matches.push_back({static_cast<int>(i0.data_ptr<int64_t>()[k]),
+                       static_cast<int>(i1.data_ptr<int64_t>()[k]), s.data_ptr<float>()[k]});
+  }
+  return matches;
+}
+
+class LearnedNnMethod : public Method {
+ public:
+  LearnedNnMethod(std::string name, const MethodOptions& options)
+      : name_(std::move(name)), options_(options) {
+    if (name_ == "aliked+nn") {
+      // LightGlue's ALIKED configuration: detection threshold 0.2, NMS
+      // radius 2, at most max_keypoints (strongest first).
+      AlikedOptions a;
+      a.model_name = "aliked-n16";
+      a.max_keypoints = options.max_keypoints;
+      aliked_ = std::make_unique<Aliked>(ReadCheckpoint(ResolveWeights(a.model_name)), a);
+    } else {
+      XFeatOptions x;
+      x.top_k = options.max_keypoints;
+      xfeat_ = std::make_unique<XFeat>(ReadCheckpoint(ResolveWeights("xfeat")), x);
+    }
+  }
+
+  std::string name() const override { return name_; }
+
+  Features Extract(const cv::Mat& rgb_u8) const override {
+    if (rgb_u8.empty() || rgb_u8.depth() != CV_8U ||
+        (rgb_u8.channels() != 3 && rgb_u8.channels() != 1)) {
+      ThrowError(name_ + ": Extract expects a non-empty 8-bit RGB image");
+    }
+    cv::Mat rgb = rgb_u8;
+    if (rgb.channels() == 1) cv::cvtColor(rgb_u8, rgb, cv::COLOR_GRAY2RGB);
+    const ResizedImage resized =
+        ResizeGlueFactory(ToFloat(rgb), options_.resize, options_.resize_side, /*antialias=*/true);
+    Features f = aliked_ ? aliked_->Extract(resized.image) : xfeat_->Extract(resized.image);
+    for (Eigen::Vector2d& kp : f.keypoints) {
+      kp = ToOriginalResolution(kp, resized.scale_x, resized.scale_y);
+    }
+    f.image_width = rgb_u8.cols;
+    f.image_height = rgb_u8.rows;
+    f.scale_x = resized.scale_x;
+    f.scale_y = resized.scale_y;
+    return f;
+  }
+
+  Matches MatchFeatures(const Features& f0, const Features& f1) const override {
+    return MutualNearestNeighbours(f0.descriptors, f1.descriptors);
+  }
+
+ private:
+  std::string name_;
+  MethodOptions options_;
+  std::unique_ptr<Aliked> aliked_;
+  std::unique_ptr<XFeat> xfeat_;
+};
+
+}  // namespace
+
+std::unique_ptr<Method> CreateLearnedNnMethod(const std::string& name,
+                                              const MethodOptions& options) {
+  if (name != "aliked+nn" && name != "xfeat+nn") {
+    ThrowError("unknown method '" + name + "' (known here: aliked+nn, xfeat+nn)");
+  }
+  return std::make_unique<LearnedNnMethod>(name, options);
+}
+
+std::string LearnedNnWeightsName(const std::string& method) {
+  return method == "aliked+nn" ? "aliked-n16" : "xfeat";
+}
+
+}  // namespace internal
+}  // namespace citymatch
