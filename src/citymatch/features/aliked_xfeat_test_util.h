@@ -100,49 +100,54 @@ inline torch::Tensor DescriptorRows(const Features& f, int64_t rows) {
   return torch::from_blob(f.descriptors.data, {rows, f.descriptors.cols}, torch::kFloat).clone();
 }
 
-// Compares our keypoints / scores with the reference's: the same number,
-// the same set, and the same order except among scores within `tie` of each
-// other (a sort of near-equal scores may swap them). Returns "" when equal,
-// otherwise a description of the first differences.
+// Compares our keypoints / scores with the reference's: the same set (each
+// reference keypoint has one of ours within `tol` with a score within
+// `tol`), at most `max_unmatched` exceptions, and the same order except
+// among scores within `tie` of each other (a sort of near-equal scores may
+// swap them). Returns "" when they agree, otherwise the first differences.
 inline std::string CompareKeypoints(const Features& f, const torch::Tensor& ref_kp,
-                                    const torch::Tensor& ref_scores, double tol = 1e-4,
-                                    double tie = 1e-5) {
+                                    const torch::Tensor& ref_scores, int max_unmatched = 0,
+                                    double tol = 1e-4, double tie = 1e-5) {
   std::ostringstream out;
   const int64_t n = ref_kp.size(0);
-  if (static_cast<int64_t>(f.size()) != n) {
-    out << "count " << f.size() << " vs reference " << n << "; ";
-  }
-  auto key = [](double x, double y) {
-    return std::make_pair(std::lround(x * 100), std::lround(y * 100));
-  };
-  std::map<std::pair<long, long>, int> ours, theirs;
-  for (size_t i = 0; i < f.size(); ++i) ours[key(f.keypoints[i].x(), f.keypoints[i].y())] = i;
   const auto kp = ref_kp.accessor<float, 2>();
   const auto sc = ref_scores.accessor<float, 1>();
-  for (int64_t i = 0; i < n; ++i) theirs[key(kp[i][0], kp[i][1])] = i;
-  int reported = 0;
-  for (const auto& [k, i] : theirs) {
-    if (!ours.count(k) && reported++ < 5) {
-      out << "missing ref #" << i << " (" << kp[i][0] << ", " << kp[i][1] << ") score " << sc[i]
-          << "; ";
+  std::multimap<long, size_t> ours;  // by rounded x
+  for (size_t i = 0; i < f.size(); ++i) ours.emplace(std::lround(f.keypoints[i].x()), i);
+  int unmatched = 0;
+  std::vector<bool> used(f.size(), false);
+  for (int64_t i = 0; i < n; ++i) {
+    bool found = false;
+    const long x = std::lround(kp[i][0]);
+    for (auto it = ours.lower_bound(x - 1); it != ours.end() && it->first <= x + 1; ++it) {
+      const size_t j = it->second;
+      if (!used[j] && std::abs(f.keypoints[j].x() - kp[i][0]) < tol &&
+          std::abs(f.keypoints[j].y() - kp[i][1]) < tol && std::abs(f.scores[j] - sc[i]) < tol) {
+        used[j] = found = true;
+        break;
+      }
+    }
+    if (!found && unmatched++ < 5) {
+      out << "reference #" << i << " (" << kp[i][0] << ", " << kp[i][1] << ") score " << sc[i]
+          << " not found; ";
     }
   }
-  for (const auto& [k, i] : ours) {
-    if (!theirs.count(k) && reported++ < 10) {
-      out << "extra #" << i << " (" << f.keypoints[i].x() << ", " << f.keypoints[i].y()
-          << ") score " << f.scores[i] << "; ";
+  for (size_t j = 0; j < f.size(); ++j) {
+    if (!used[j] && unmatched++ < 10) {
+      out << "ours #" << j << " (" << f.keypoints[j].x() << ", " << f.keypoints[j].y()
+          << ") score " << f.scores[j] << " not in the reference; ";
     }
   }
-  if (!out.str().empty()) return out.str();
+  if (unmatched > max_unmatched) return out.str();
+  if (static_cast<int64_t>(f.size()) != n) return "";
   for (int64_t i = 0; i < n; ++i) {
     const bool same = std::abs(f.keypoints[i].x() - kp[i][0]) < tol &&
                       std::abs(f.keypoints[i].y() - kp[i][1]) < tol;
     if (!same && std::abs(f.scores[i] - sc[i]) > tie) {
-      out << "order differs at #" << i << " (score " << f.scores[i] << " vs " << sc[i] << "); ";
-      break;
+      return "order differs at #" + std::to_string(i);
     }
   }
-  return out.str();
+  return "";
 }
 
 // Compares the reference's first descriptor rows with ours wherever the
@@ -159,7 +164,7 @@ inline int64_t CompareDescriptorRows(const Features& f, const torch::Tensor& ref
       continue;
     }
     const torch::Tensor ours =
-        torch::from_blob(f.descriptors.ptr<float>(static_cast<int>(i)), {ref_desc.size(1)},
+        torch::from_blob(const_cast<float*>(f.descriptors.ptr<float>(static_cast<int>(i))), {ref_desc.size(1)},
                          torch::kFloat);
     if ((ours - ref_desc[i]).abs().max().item<double>() > tol) return -1;
     ++compared;
