@@ -1,8 +1,10 @@
 #include "citymatch/apps/commands.h"
 
+#include <sys/resource.h>
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -22,6 +24,7 @@
 #include "citymatch/image/image.h"
 #include "citymatch/localization/localize.h"
 #include "citymatch/localization/pair_selection.h"
+#include "citymatch/nn/torch_threads.h"
 #include "citymatch/nn/weights.h"
 #include "citymatch/viz/error_curves.h"
 #include "citymatch/viz/match_image.h"
@@ -158,6 +161,53 @@ int RunEvalMegaDepth(MegaDepthEvalOptions o, const std::string& out, int viz) {
   const MegaDepthEvalResult r = RunMegaDepthEval(o);
   FinishEval(r, o.out_dir, FormatMegaDepthTable({r.summary}));
   if (viz > 0) DrawPictures(MegaDepthPairPictures(o, viz, ReportedThreshold(r.summary)), o.out_dir);
+  return 0;
+}
+
+// Extraction speed of a method: median wall time per image over `repeat`
+// runs after one warm-up, against the machine's sgemm throughput measured in
+// the same run, and the process's peak memory.
+int RunBenchExtract(const std::string& method_name, int size, int repeat, std::string image) {
+  std::string tmp;
+  if (image.empty()) {
+    char tmpl[] = "/tmp/citymatch-bench-XXXXXX";
+    if (::mkdtemp(tmpl) == nullptr) ThrowError("bench: cannot create a temporary folder in /tmp");
+    tmp = tmpl;
+    SynthProceduralOptions so;
+    so.out_dir = tmp;
+    so.max_pairs = 1;
+    SetLogLevel(LogLevel::kWarning);
+    SynthesizeProcedural(so);
+    image = JoinPath(tmp, "car/procedural/cam000.jpg");
+  }
+  const cv::Mat rgb = LoadImageRGB(image);
+  MethodOptions mo;
+  mo.resize = size;
+  const std::unique_ptr<Method> method = CreateMethod(method_name, mo);
+  if (!method->sparse()) ThrowError("bench extract: " + method_name + " does not extract per image");
+  const double gflops = MeasureSgemmGflops();
+  method->Extract(rgb);  // warm-up (first-call allocations, weight loading)
+  std::vector<double> times;
+  size_t keypoints = 0;
+  for (int r = 0; r < std::max(1, repeat); ++r) {
+    Timer t;
+    keypoints = method->Extract(rgb).size();
+    times.push_back(t.ElapsedSeconds());
+  }
+  std::sort(times.begin(), times.end());
+  struct rusage usage;
+  ::getrusage(RUSAGE_SELF, &usage);
+  std::printf("method %s  image %dx%d resized to long side %d  keypoints %zu\n",
+              method_name.c_str(), rgb.cols, rgb.rows, size, keypoints);
+  std::printf("extract: median %.1f ms per image (min %.1f, max %.1f, %zu runs)\n",
+              1e3 * times[times.size() / 2], 1e3 * times.front(), 1e3 * times.back(),
+              times.size());
+  std::printf("machine sgemm (LibTorch, 1024^3, same run): %.1f GFLOP/s\n", gflops);
+  std::printf("peak memory (max RSS): %.1f MiB\n", usage.ru_maxrss / 1024.0);
+  if (!tmp.empty()) {
+    std::error_code ec;
+    std::filesystem::remove_all(tmp, ec);
+  }
   return 0;
 }
 
@@ -436,6 +486,18 @@ int RunCli(int argc, char** argv) {
   localize->add_option("--out", lo.out_file, "pose.json (written only for an accepted pose)");
   localize->add_option("--viz", lo.viz_file, "PNG of the matches of the best facade");
 
+  // bench
+  CLI::App* bench = app.add_subcommand("bench", "speed and memory measurements");
+  bench->require_subcommand(1);
+  CLI::App* bench_extract = bench->add_subcommand("extract", "time per image of an extractor");
+  std::string bench_method, bench_image;
+  int bench_size = 1600, bench_repeat = 5;
+  bench_extract->add_option("--method", bench_method, "method name")->required();
+  bench_extract->add_option("--size", bench_size, "long side in px")->capture_default_str();
+  bench_extract->add_option("--repeat", bench_repeat, "timed runs")->capture_default_str();
+  bench_extract->add_option("--image", bench_image,
+                            "image to extract (default: a procedural street image)");
+
   // compare
   CLI::App* compare = app.add_subcommand(
       "compare", "one table (and one error-curve plot) across the results of several evals");
@@ -515,6 +577,9 @@ int RunCli(int argc, char** argv) {
     }
     if (!lo.out_file.empty()) std::cout << "wrote " << lo.out_file << "\n";
     return 0;
+  }
+  if (bench_extract->parsed()) {
+    return RunBenchExtract(bench_method, bench_size, bench_repeat, bench_image);
   }
   if (compare->parsed()) return RunCompare(compare_dirs, compare_format, compare_out, compare_plot);
   if (methods->parsed()) return RunMethods();

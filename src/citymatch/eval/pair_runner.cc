@@ -28,7 +28,8 @@ std::string MethodConfigString(const std::string& method, const MethodOptions& o
   return method + "|resize=" + std::to_string(o.resize) +
          "|side=" + (o.resize_side == ResizeSide::kLong ? "long" : "short") +
          "|kp=" + std::to_string(o.max_keypoints) + "|bwmask=" + (o.black_white_mask ? "1" : "0") +
-         "|ratio=" + std::to_string(o.ratio);
+         "|ratio=" + std::to_string(o.ratio) + "|nn_ratio=" + std::to_string(o.nn_ratio) +
+         "|nn_distance=" + std::to_string(o.nn_distance);
 }
 
 std::vector<nlohmann::json> RunPairs(int n, const std::function<nlohmann::json(int)>& evaluate,

@@ -1,4 +1,5 @@
 #include "citymatch/features/disk.h"
+#include "citymatch/nn/torch_threads.h"
 
 #include "citymatch/core/error.h"
 #include "citymatch/features/torch_util.h"
@@ -64,7 +65,7 @@ struct Disk::Net {
 
 Disk::Disk(const StateDict& weights_in, const DiskOptions& options)
     : options_(options), net_(std::make_unique<Net>()) {
-  ConfigureTorchThreads();
+  UseHardwareTorchThreads();
   if (options_.nms_window < 1 || options_.nms_window % 2 != 1) {
     ThrowError("DISK: nms_window must be odd, got " + std::to_string(options_.nms_window));
   }

@@ -1,4 +1,5 @@
 #include "citymatch/features/superpoint.h"
+#include "citymatch/nn/torch_threads.h"
 
 #include "citymatch/core/error.h"
 #include "citymatch/features/torch_util.h"
@@ -43,7 +44,7 @@ struct SuperPoint::Net {
 
 SuperPoint::SuperPoint(const StateDict& weights, const SuperPointOptions& options)
     : options_(options), net_(std::make_unique<Net>()) {
-  ConfigureTorchThreads();
+  UseHardwareTorchThreads();
   if (options_.nms_radius < 0) ThrowError("SuperPoint: nms_radius must be >= 0");
   const ParameterShapes& shapes = OfficialParameters();
   internal::CheckParameters(weights, "SuperPoint", shapes);

@@ -179,37 +179,6 @@ TEST(Disk, FewDetectionsFollowKornia) {
   EXPECT_EQ(f.size() + 1, every.size());
 }
 
-// Timing at 1600 px (long side). Run with --gtest_also_run_disabled_tests.
-TEST(SuperPointDiskTiming, DISABLED_Boat1600) {
-  const cv::Mat rgb = ResizeGlueFactory(ToFloat(LoadImageRGB(std::string(CITYMATCH_SHARED_DIR) +
-                                                             "/data/boat/boat1.png")),
-                                        1600, ResizeSide::kLong)
-                          .image;
-  const cv::Mat gray = RgbToGrayFloat(rgb);
-  StateDict sp_w = std::ifstream(kApproxWeights).good()
-                       ? ReadCheckpoint(kApproxWeights)
-                       : SyntheticStateDict(SuperPoint::OfficialParameters());
-  const StateDict disk_w = SyntheticStateDict(Disk::OfficialParameters());
-  for (bool cl : {true, false}) {
-    SuperPointOptions so;
-    so.channels_last = cl;
-    DiskOptions dopt;
-    dopt.channels_last = cl;
-    SuperPoint sp(sp_w, so);
-    Disk disk(disk_w, dopt);
-    for (int m = 0; m < 2; ++m) {
-      auto run = [&] { return m == 0 ? sp.Extract(gray) : disk.Extract(rgb); };
-      run();
-      const int reps = 3;
-      Timer t;
-      size_t n = 0;
-      for (int r = 0; r < reps; ++r) n = run().size();
-      std::printf("[timing] citymatch %s %dx%d channels_last=%d threads=%d: %.3f s/image, %zu kp\n",
-                  m == 0 ? "superpoint" : "disk", rgb.cols, rgb.rows, int(cl),
-                  at::get_num_threads(), t.ElapsedSeconds() / reps, n);
-    }
-  }
-}
 
 }  // namespace
 }  // namespace citymatch

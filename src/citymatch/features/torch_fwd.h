@@ -21,8 +21,5 @@ using StateDict = std::map<std::string, at::Tensor>;
 // Parameter names and shapes in the official state_dict order.
 using ParameterShapes = std::vector<std::pair<std::string, std::vector<int64_t>>>;
 
-// Sets LibTorch's intra-op thread count to the number of hardware threads,
-// once per process (later calls do nothing).
-void ConfigureTorchThreads();
 
 }  // namespace citymatch

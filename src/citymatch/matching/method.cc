@@ -60,6 +60,12 @@ std::vector<MethodInfo> ListMethods() {
       LearnedMethodInfo("superpoint+nn", "superpoint",
                         "SuperPoint (MagicLeap v1, 2048 kp) + mutual nearest neighbour"),
       LearnedMethodInfo("disk+nn", "disk", "DISK (depth, 2048 kp) + mutual nearest neighbour"),
+      LearnedMethodInfo("aliked+nn", "aliked-n16",
+                        "ALIKED-n16 (LightGlue configuration: threshold 0.2, NMS radius 2, at "
+                        "most max_keypoints) + mutual nearest neighbour"),
+      LearnedMethodInfo("xfeat+nn", "xfeat",
+                        "XFeat sparse (top max_keypoints, threshold 0.05) + mutual nearest "
+                        "neighbour"),
   };
 }
 
@@ -70,6 +76,9 @@ std::unique_ptr<Method> CreateMethod(const std::string& name, const MethodOption
   if (name == "oracle") return internal::CreateOracleMethod(options);
   if (name == "superpoint+nn" || name == "disk+nn") {
     return internal::CreateLearnedNnMethod(name, options);
+  }
+  if (name == "aliked+nn" || name == "xfeat+nn") {
+    return internal::CreateAlikedXFeatMethod(name, options);
   }
   std::string known;
   for (const MethodInfo& m : ListMethods()) known += (known.empty() ? "" : ", ") + m.name;

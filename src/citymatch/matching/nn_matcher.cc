@@ -1,4 +1,5 @@
 #include "citymatch/matching/nn_matcher.h"
+#include "citymatch/nn/torch_threads.h"
 
 #include <torch/torch.h>
 
@@ -41,7 +42,7 @@ Matches MatchNearestNeighbor(const Features& f0, const Features& f1,
                std::to_string(d0.cols) + " and " + std::to_string(d1.rows) + "x" +
                std::to_string(d1.cols) + " do not fit the keypoints");
   }
-  ConfigureTorchThreads();
+  UseHardwareTorchThreads();
   c10::InferenceMode inference;
   const torch::Tensor sim = torch::mm(View(d0), View(d1).t());
   torch::Tensor m0 = FindNn(sim, options);

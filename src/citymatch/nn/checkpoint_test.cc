@@ -248,7 +248,7 @@ INSTANTIATE_TEST_SUITE_P(Shared, RealWeights,
 
 TEST(Checkpoint, SuperPointHasTheMagicLeapLayout) {
   const std::string path = SharedWeights() + "/superpoint_v1_approx.pth";
-  if (!fs::exists(path)) GTEST_SKIP();
+  if (!fs::exists(path)) GTEST_SKIP() << "absent: " << path;
   const StateDict sd = ReadCheckpoint(path);
   ASSERT_EQ(sd.size(), 24u);
   EXPECT_EQ(sd.at("conv1a.weight").sizes().vec(), (std::vector<int64_t>{64, 1, 3, 3}));

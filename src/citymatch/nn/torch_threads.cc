@@ -1,0 +1,42 @@
+#include "citymatch/nn/torch_threads.h"
+
+#include <ATen/Parallel.h>
+#include <torch/torch.h>
+
+#include <algorithm>
+#include <chrono>
+
+#include <cstdlib>
+#include <mutex>
+#include <thread>
+
+namespace citymatch {
+
+void UseHardwareTorchThreads() {
+  static std::once_flag once;
+  std::call_once(once, [] {
+    int threads = static_cast<int>(std::thread::hardware_concurrency());
+    if (const char* env = std::getenv("CITYMATCH_TORCH_THREADS")) {
+      const int n = std::atoi(env);
+      if (n > 0) threads = n;
+    }
+    if (threads > 0) at::set_num_threads(threads);
+  });
+}
+
+double MeasureSgemmGflops(int n, int repeat) {
+  UseHardwareTorchThreads();
+  torch::NoGradGuard no_grad;
+  const torch::Tensor a = torch::rand({n, n});
+  const torch::Tensor b = torch::rand({n, n});
+  torch::Tensor c = torch::mm(a, b);  // warm-up
+  double best = 1e30;
+  for (int r = 0; r < repeat; ++r) {
+    const auto t0 = std::chrono::steady_clock::now();
+    c = torch::mm(a, b);
+    best = std::min(best, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+  }
+  return 2.0 * n * n * static_cast<double>(n) / best / 1e9;
+}
+
+}  // namespace citymatch
