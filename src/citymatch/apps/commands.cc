@@ -232,9 +232,16 @@ int RunCompare(const std::vector<std::string>& dirs, const std::string& format,
 int RunMethods() {
   std::printf("%-14s %-10s %s\n", "method", "status", "description");
   for (const MethodInfo& m : ListMethods()) {
+    std::string note;
+    if (!m.available) {
+      note = " (" + m.missing_reason + ")";
+    } else if (!m.weights.empty()) {
+      const WeightStatus w = CheckWeights(m.weights);
+      note = " [weights " + w.path + ": " + w.state +
+             (w.reconstruction ? ", a reconstruction, not the official file" : "") + "]";
+    }
     std::printf("%-14s %-10s %s%s\n", m.name.c_str(), m.available ? "runnable" : "missing",
-                m.description.c_str(),
-                m.available ? "" : (" (" + m.missing_reason + ")").c_str());
+                m.description.c_str(), note.c_str());
   }
   return 0;
 }

@@ -15,6 +15,7 @@
 #include "citymatch/eval/metrics.h"
 #include "citymatch/eval/text_table.h"
 #include "citymatch/eval/pair_runner.h"
+#include "citymatch/nn/weights.h"
 #include "citymatch/image/image.h"
 
 namespace citymatch {
@@ -345,6 +346,10 @@ HPatchesEvalResult RunHPatchesEval(const HPatchesEvalOptions& options) {
   const json summary = SummarizeHPatches(result.pairs, pair_options.thresholds);
   json ordered;
   ordered["method"] = options.method;
+  if (const std::string w = MethodWeightsName(options.method); !w.empty()) {
+    // Which file the numbers come from, and whether it is a known stand-in.
+    ordered["weights"] = WeightsSummaryEntry(w);
+  }
   ordered["estimator"] = options.estimator;
   for (const std::string& key : HPatchesSummaryKeys()) {
     if (summary.contains(key) && !ordered.contains(key)) ordered[key] = summary[key];

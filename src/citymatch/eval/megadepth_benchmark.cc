@@ -15,6 +15,7 @@
 #include "citymatch/eval/metrics.h"
 #include "citymatch/eval/text_table.h"
 #include "citymatch/eval/pair_runner.h"
+#include "citymatch/nn/weights.h"
 #include "citymatch/image/image.h"
 
 namespace citymatch {
@@ -360,6 +361,10 @@ MegaDepthEvalResult RunMegaDepthEval(const MegaDepthEvalOptions& options) {
   const json summary = SummarizeMegaDepth(records, thresholds);
   json ordered;
   ordered["method"] = options.method;
+  if (const std::string w = MethodWeightsName(options.method); !w.empty()) {
+    // Which file the numbers come from, and whether it is a known stand-in.
+    ordered["weights"] = WeightsSummaryEntry(w);
+  }
   ordered["estimator"] = options.estimator;
   ordered["ransac_th"] = options.ransac_th;
   for (const std::string& key : MegaDepthSummaryKeys()) {

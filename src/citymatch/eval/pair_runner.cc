@@ -10,6 +10,7 @@
 #include "citymatch/core/progress.h"
 #include "citymatch/core/timer.h"
 #include "citymatch/image/image.h"
+#include "citymatch/nn/weights.h"
 
 namespace citymatch {
 
@@ -25,7 +26,13 @@ std::string HashHex(const std::string& bytes) {
 }
 
 std::string MethodConfigString(const std::string& method, const MethodOptions& o) {
-  return method + "|resize=" + std::to_string(o.resize) +
+  // Features and records depend on the weight file too: a different file
+  // must never reuse them.
+  std::string weights;
+  if (const std::string w = MethodWeightsName(method); !w.empty()) {
+    weights = "|weights=" + WeightsSummaryEntry(w).value("sha256", std::string("none"));
+  }
+  return method + weights + "|resize=" + std::to_string(o.resize) +
          "|side=" + (o.resize_side == ResizeSide::kLong ? "long" : "short") +
          "|kp=" + std::to_string(o.max_keypoints) + "|bwmask=" + (o.black_white_mask ? "1" : "0") +
          "|ratio=" + std::to_string(o.ratio) + "|nn_ratio=" + std::to_string(o.nn_ratio) +

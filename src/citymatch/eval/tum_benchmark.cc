@@ -18,6 +18,7 @@
 #include "citymatch/eval/metrics.h"
 #include "citymatch/eval/text_table.h"
 #include "citymatch/eval/pair_runner.h"
+#include "citymatch/nn/weights.h"
 #include "citymatch/image/image.h"
 
 namespace citymatch {
@@ -339,6 +340,10 @@ TumEvalResult RunTumEval(const TumEvalOptions& options) {
   json summary = SummarizeTum(per_threshold, thresholds, &best);
   json ordered;
   ordered["method"] = options.method;
+  if (const std::string w = MethodWeightsName(options.method); !w.empty()) {
+    // Which file the numbers come from, and whether it is a known stand-in.
+    ordered["weights"] = WeightsSummaryEntry(w);
+  }
   for (const std::string& key : TumSummaryKeys()) {
     if (key != "method" && summary.contains(key)) ordered[key] = summary[key];
   }

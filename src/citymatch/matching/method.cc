@@ -38,7 +38,7 @@ namespace {
 
 MethodInfo LearnedMethodInfo(const std::string& name, const std::string& weights,
                              const std::string& description) {
-  MethodInfo info{name, description, true, ""};
+  MethodInfo info{name, description, true, "", weights};
   try {
     ResolveWeights(weights);
   } catch (const Error& e) {
@@ -67,6 +67,13 @@ std::vector<MethodInfo> ListMethods() {
                         "XFeat sparse (top max_keypoints, threshold 0.05) + mutual nearest "
                         "neighbour"),
   };
+}
+
+std::string MethodWeightsName(const std::string& method) {
+  for (const MethodInfo& m : ListMethods()) {
+    if (m.name == method) return m.weights;
+  }
+  return "";
 }
 
 std::unique_ptr<Method> CreateMethod(const std::string& name, const MethodOptions& options) {

@@ -70,7 +70,11 @@ struct MethodInfo {
   std::string description;
   bool available = true;
   std::string missing_reason;
+  std::string weights;  // weight-manifest name ("" for methods without weights)
 };
+
+// The weight-manifest name a method loads ("" when it needs none).
+std::string MethodWeightsName(const std::string& method);
 
 std::vector<MethodInfo> ListMethods();
 // Throws Error for an unknown method (listing the known ones).
