@@ -31,14 +31,7 @@ class ClassicalMethod : public Method {
   std::string name() const override { return name_; }
 
   Features Extract(const cv::Mat& rgb_u8) const override {
-    if (rgb_u8.empty() || rgb_u8.depth() != CV_8U ||
-        (rgb_u8.channels() != 3 && rgb_u8.channels() != 1)) {
-      ThrowError(name_ + ": Extract expects a non-empty 8-bit RGB image");
-    }
-    cv::Mat rgb = rgb_u8;
-    if (rgb.channels() == 1) cv::cvtColor(rgb_u8, rgb, cv::COLOR_GRAY2RGB);
-    const ResizedImage resized =
-        ResizeGlueFactory(ToFloat(rgb), options_.resize, options_.resize_side, /*antialias=*/true);
+    const ResizedImage resized = PrepareForExtraction(name_, rgb_u8, options_);
     const cv::Mat gray_u8 = GrayFloatToU8(RgbToGrayFloat(resized.image));
     cv::Mat mask;
     if (options_.black_white_mask) {
@@ -51,13 +44,7 @@ class ClassicalMethod : public Method {
       mask = BlackWhiteMask(resized_u8);
     }
     Features f = extractor_->Extract(gray_u8, mask);
-    for (Eigen::Vector2d& kp : f.keypoints) {
-      kp = ToOriginalResolution(kp, resized.scale_x, resized.scale_y);
-    }
-    f.image_width = rgb_u8.cols;
-    f.image_height = rgb_u8.rows;
-    f.scale_x = resized.scale_x;
-    f.scale_y = resized.scale_y;
+    ToOriginalImage(resized, rgb_u8, &f);
     return f;
   }
 

@@ -1,5 +1,7 @@
 #include "citymatch/matching/method.h"
 
+#include <opencv2/imgproc.hpp>
+
 #include "citymatch/core/error.h"
 #include "citymatch/core/timer.h"
 #include "citymatch/matching/registry_internal.h"
@@ -49,6 +51,27 @@ MethodInfo LearnedMethodInfo(const std::string& name, const std::string& weights
 }
 
 }  // namespace
+
+ResizedImage PrepareForExtraction(const std::string& method, const cv::Mat& rgb_u8,
+                                  const MethodOptions& options) {
+  if (rgb_u8.empty() || rgb_u8.depth() != CV_8U ||
+      (rgb_u8.channels() != 3 && rgb_u8.channels() != 1)) {
+    ThrowError(method + ": Extract expects a non-empty 8-bit RGB image");
+  }
+  cv::Mat rgb = rgb_u8;
+  if (rgb.channels() == 1) cv::cvtColor(rgb_u8, rgb, cv::COLOR_GRAY2RGB);
+  return ResizeGlueFactory(ToFloat(rgb), options.resize, options.resize_side, /*antialias=*/true);
+}
+
+void ToOriginalImage(const ResizedImage& resized, const cv::Mat& original, Features* f) {
+  for (Eigen::Vector2d& kp : f->keypoints) {
+    kp = ToOriginalResolution(kp, resized.scale_x, resized.scale_y);
+  }
+  f->image_width = original.cols;
+  f->image_height = original.rows;
+  f->scale_x = resized.scale_x;
+  f->scale_y = resized.scale_y;
+}
 
 std::vector<MethodInfo> ListMethods() {
   return {

@@ -65,6 +65,15 @@ class Method {
                                 const PairGroundTruth* gt) const;
 };
 
+// The preprocessing every per-image method shares: checks the 8-bit input
+// (naming the method), expands gray to RGB and applies the glue-factory
+// resize of `options` to the float image.
+ResizedImage PrepareForExtraction(const std::string& method, const cv::Mat& rgb_u8,
+                                  const MethodOptions& options);
+// Maps keypoints found on `resized` back to the original image and records
+// its size and the scales.
+void ToOriginalImage(const ResizedImage& resized, const cv::Mat& original, Features* features);
+
 struct MethodInfo {
   std::string name;
   std::string description;
