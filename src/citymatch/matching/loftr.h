@@ -1,0 +1,50 @@
+#pragma once
+
+#include <Eigen/Core>
+#include <memory>
+#include <opencv2/core.hpp>
+#include <vector>
+
+#include "citymatch/features/torch_fwd.h"
+
+namespace citymatch {
+
+// The reference configuration (LoFTR outdoor as kornia.feature.LoFTR, with
+// glue-factory's top-k of the matches).
+struct LoftrOptions {
+  float coarse_threshold = 0.2f;  // dual-softmax confidence
+  int max_matches = 2048;         // top-k by confidence (<= 0: all)
+};
+
+struct LoftrMatches {
+  std::vector<Eigen::Vector2d> keypoints0;  // pixels of image 0 (fine positions)
+  std::vector<Eigen::Vector2d> keypoints1;
+  std::vector<float> confidence;            // coarse dual-softmax confidence
+};
+
+// LoFTR (zju3dv/LoFTR, kornia.feature.LoFTR): ResNet-FPN 8/2 backbone,
+// linear-attention coarse transformer, dual-softmax coarse matching with
+// border removal, fine refinement by expectation in a 5x5 window.
+class Loftr {
+ public:
+  // Keys of the official Lightning checkpoint's state_dict; a leading
+  // "matcher." is stripped. Error naming a missing key or wrong shape.
+  Loftr(const StateDict& weights, const LoftrOptions& options = {});
+  ~Loftr();
+  Loftr(const Loftr&) = delete;
+  Loftr& operator=(const Loftr&) = delete;
+
+  // gray0/gray1: CV_32F in [0, 1], each side a multiple of 8 (Error
+  // otherwise). Thread-safe.
+  LoftrMatches Match(const cv::Mat& gray0, const cv::Mat& gray1) const;
+  const LoftrOptions& options() const { return options_; }
+
+  static ParameterShapes OfficialParameters();  // outdoor (names without "matcher.")
+
+ private:
+  struct Net;
+  LoftrOptions options_;
+  std::unique_ptr<Net> net_;
+};
+
+}  // namespace citymatch
