@@ -47,7 +47,7 @@ TEST(Cli, VersionAndHelpOnEverySubcommand) {
   EXPECT_EQ(v.exit_code, 0);
   EXPECT_NE(v.output.find("citymatch 0."), std::string::npos) << v.output;
   for (const char* sub : {"", "eval", "eval tum", "eval hpatches", "eval megadepth1500", "compare",
-                          "methods", "synth", "demo"}) {
+                          "methods", "synth", "demo", "bench extract", "bench match"}) {
     const RunResult h = RunCitymatch(std::string(sub) + " --help");
     EXPECT_EQ(h.exit_code, 0) << sub;
     EXPECT_NE(h.output.find("Usage"), std::string::npos) << sub << ": " << h.output;
@@ -57,9 +57,25 @@ TEST(Cli, VersionAndHelpOnEverySubcommand) {
 TEST(Cli, MethodsListsTheClassicalMethodsAndTheOracle) {
   const RunResult r = RunCitymatch("methods");
   EXPECT_EQ(r.exit_code, 0);
-  for (const char* m : {"sift+flann", "orb+nn", "akaze+nn", "oracle"}) {
+  for (const char* m : {"sift+flann", "orb+nn", "akaze+nn", "oracle", "superpoint+superglue",
+                        "superpoint+lightglue", "disk+lightglue", "aliked+lightglue",
+                        "xfeat+lighterglue", "loftr"}) {
     EXPECT_NE(r.output.find(m), std::string::npos) << m;
   }
+  EXPECT_NE(r.output.find("--set matcher.depth_confidence=-1"), std::string::npos) << r.output;
+}
+
+TEST(Cli, SetOptionIsValidatedAgainstTheMethod) {
+  const std::string data = kShared + "/data/tum_facade";
+  RunResult r = RunCitymatch("eval tum --data " + data +
+                             " --pairs pairs_offline.txt --method sift+flann --set ratio");
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.output.find("expected KEY=VALUE"), std::string::npos) << r.output;
+  r = RunCitymatch("eval tum --data " + data +
+                   " --pairs pairs_offline.txt --method sift+flann --set matcher.x=1");
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.output.find("sift+flann has no setting 'matcher.x'"), std::string::npos)
+      << r.output;
 }
 
 TEST(Cli, UnknownMethodAndMissingDataFail) {

@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <functional>
 #include <iostream>
 
 #include "citymatch/citygml/extract.h"
@@ -17,6 +18,7 @@
 #include "citymatch/core/timer.h"
 #include "citymatch/core/version.h"
 #include "citymatch/datasets/synthetic.h"
+#include "citymatch/datasets/tum_facade.h"
 #include "citymatch/eval/compare.h"
 #include "citymatch/eval/hpatches_benchmark.h"
 #include "citymatch/eval/megadepth_benchmark.h"
@@ -24,6 +26,7 @@
 #include "citymatch/image/image.h"
 #include "citymatch/localization/localize.h"
 #include "citymatch/localization/pair_selection.h"
+#include "citymatch/nn/flop_counter.h"
 #include "citymatch/nn/torch_threads.h"
 #include "citymatch/nn/weights.h"
 #include "citymatch/viz/error_curves.h"
@@ -42,6 +45,18 @@ std::string SafeName(const std::string& method) {
   return s;
 }
 
+void AddSetOption(CLI::App* cmd, std::vector<std::string>* sets) {
+  cmd->add_option("--set", *sets,
+                  "KEY=VALUE override of a method setting (repeatable; `citymatch methods` lists "
+                  "them), e.g. matcher.depth_confidence=0.95");
+}
+
+MethodSettings ParseSets(const std::vector<std::string>& sets) {
+  MethodOptions mo;
+  for (const std::string& kv : sets) AddMethodSetting(kv, &mo);
+  return mo.settings;
+}
+
 void AddTumEvalOptions(CLI::App* cmd, TumEvalOptions* o) {
   cmd->add_option("--data", o->data_dir, "dataset root in the seed layout (pairs.txt, texture_coords.json, images)")
       ->required();
@@ -50,8 +65,9 @@ void AddTumEvalOptions(CLI::App* cmd, TumEvalOptions* o) {
   cmd->add_option("--ransac-th", o->ransac_th,
                   "PnP RANSAC threshold in px; -1 sweeps 4, 8, 12, 20, 30 and reports the best")
       ->capture_default_str();
-  cmd->add_option("--resize", o->resize, "long side in px for both images (0: original size)")
-      ->capture_default_str();
+  cmd->add_option("--resize", o->resize,
+                  "long side in px for both images (0: original size; default: the method's "
+                  "reference, 1600, 1024 for loftr and disk+lightglue)");
   cmd->add_option("--max-pairs", o->max_pairs, "evaluate only the first N pairs (0: all)")
       ->capture_default_str();
   cmd->add_flag("--skip-missing-images", o->skip_missing_images,
@@ -164,50 +180,156 @@ int RunEvalMegaDepth(MegaDepthEvalOptions o, const std::string& out, int viz) {
   return 0;
 }
 
-// Extraction speed of a method: median wall time per image over `repeat`
-// runs after one warm-up, against the machine's sgemm throughput measured in
-// the same run, and the process's peak memory.
-int RunBenchExtract(const std::string& method_name, int size, int repeat, std::string image) {
-  std::string tmp;
-  if (image.empty()) {
+// A procedural street scene in a temporary folder, for the bench commands'
+// default inputs; removed when the object goes.
+class BenchScene {
+ public:
+  BenchScene() {
     char tmpl[] = "/tmp/citymatch-bench-XXXXXX";
     if (::mkdtemp(tmpl) == nullptr) ThrowError("bench: cannot create a temporary folder in /tmp");
-    tmp = tmpl;
+    root_ = tmpl;
     SynthProceduralOptions so;
-    so.out_dir = tmp;
+    so.out_dir = root_;
     so.max_pairs = 1;
+    const LogLevel level = GetLogLevel();
     SetLogLevel(LogLevel::kWarning);
     SynthesizeProcedural(so);
-    image = JoinPath(tmp, "car/procedural/cam000.jpg");
+    SetLogLevel(level);
+    const std::vector<TumPair> pairs = ReadTumPairs(JoinPath(root_, "pairs.txt"));
+    if (pairs.empty()) ThrowError("bench: the procedural scene has no pairs");
+    facade_ = JoinPath(root_, pairs.front().facade_path);
+    camera_ = JoinPath(root_, pairs.front().image_path);
   }
-  const cv::Mat rgb = LoadImageRGB(image);
-  MethodOptions mo;
-  mo.resize = size;
-  const std::unique_ptr<Method> method = CreateMethod(method_name, mo);
-  if (!method->sparse()) ThrowError("bench extract: " + method_name + " does not extract per image");
-  const double gflops = MeasureSgemmGflops();
-  method->Extract(rgb);  // warm-up (first-call allocations, weight loading)
-  std::vector<double> times;
-  size_t keypoints = 0;
+  ~BenchScene() {
+    std::error_code ec;
+    std::filesystem::remove_all(root_, ec);
+  }
+  const std::string& facade() const { return facade_; }
+  const std::string& camera() const { return camera_; }
+
+ private:
+  std::string root_, facade_, camera_;
+};
+
+struct BenchTimes {
+  double median = 0, min = 0, max = 0;
+  size_t runs = 0;
+};
+
+// One warm-up call (first-call allocations), then `repeat` timed calls.
+BenchTimes TimeRuns(int repeat, const std::function<void()>& run) {
+  run();
+  std::vector<double> t;
   for (int r = 0; r < std::max(1, repeat); ++r) {
-    Timer t;
-    keypoints = method->Extract(rgb).size();
-    times.push_back(t.ElapsedSeconds());
+    Timer timer;
+    run();
+    t.push_back(timer.ElapsedSeconds());
   }
-  std::sort(times.begin(), times.end());
+  std::sort(t.begin(), t.end());
+  return {t[t.size() / 2], t.front(), t.back(), t.size()};
+}
+
+double PeakRssMiB() {
   struct rusage usage;
   ::getrusage(RUSAGE_SELF, &usage);
-  std::printf("method %s  image %dx%d resized to long side %d  keypoints %zu\n",
-              method_name.c_str(), rgb.cols, rgb.rows, size, keypoints);
-  std::printf("extract: median %.1f ms per image (min %.1f, max %.1f, %zu runs)\n",
-              1e3 * times[times.size() / 2], 1e3 * times.front(), 1e3 * times.back(),
-              times.size());
-  std::printf("machine sgemm (LibTorch, 1024^3, same run): %.1f GFLOP/s\n", gflops);
-  std::printf("peak memory (max RSS): %.1f MiB\n", usage.ru_maxrss / 1024.0);
-  if (!tmp.empty()) {
-    std::error_code ec;
-    std::filesystem::remove_all(tmp, ec);
+  return usage.ru_maxrss / 1024.0;
+}
+
+void PrintTimes(const char* what, const BenchTimes& t) {
+  std::printf("%s: median %.1f ms (min %.1f, max %.1f, %zu runs)\n", what, 1e3 * t.median,
+              1e3 * t.min, 1e3 * t.max, t.runs);
+}
+
+// Network arithmetic of `run` (convolutions and products, counted in a
+// separate untimed run) and its throughput at the median time, against the
+// machine's sgemm throughput measured in the same process.
+void PrintThroughput(const std::function<void()>& run, const BenchTimes& t) {
+  double flops = 0;
+  {
+    FlopCounter counter;
+    run();
+    flops = counter.flops();
   }
+  const double sgemm = MeasureSgemmGflops();
+  const double gflops = flops / t.median / 1e9;
+  std::printf("network: %.2f GFLOP per call (convolutions and matrix products), %.1f GFLOP/s\n",
+              flops / 1e9, gflops);
+  std::printf("machine sgemm (LibTorch, 1024^3, same run): %.1f GFLOP/s; network at %.0f %% of it\n",
+              sgemm, 100.0 * gflops / sgemm);
+}
+
+MethodOptions BenchMethodOptions(int size, int keypoints, const std::vector<std::string>& sets) {
+  MethodOptions mo;
+  mo.resize = size;
+  mo.max_keypoints = keypoints;
+  for (const std::string& kv : sets) AddMethodSetting(kv, &mo);
+  return mo;
+}
+
+// Extraction speed of a method: median wall time per image, network
+// GFLOP/s and its fraction of sgemm, and the process's peak memory.
+int RunBenchExtract(const std::string& method_name, int size, int repeat, std::string image,
+                    const std::vector<std::string>& sets) {
+  std::unique_ptr<BenchScene> scene;
+  if (image.empty()) {
+    scene = std::make_unique<BenchScene>();
+    image = scene->camera();
+  }
+  const cv::Mat rgb = LoadImageRGB(image);
+  const std::unique_ptr<Method> method =
+      CreateMethod(method_name, BenchMethodOptions(size, 2048, sets));
+  if (!method->sparse()) ThrowError("bench extract: " + method_name + " does not extract per image");
+  size_t keypoints = 0;
+  const auto run = [&] { keypoints = method->Extract(rgb).size(); };
+  const BenchTimes t = TimeRuns(repeat, run);
+  std::printf("method %s  image %s (%dx%d) resized to long side %d  keypoints %zu  threads %d\n",
+              method_name.c_str(), image.c_str(), rgb.cols, rgb.rows, size, keypoints,
+              TorchThreads());
+  PrintTimes("extract per image", t);
+  PrintThroughput(run, t);
+  std::printf("peak memory (max RSS): %.1f MiB\n", PeakRssMiB());
+  return 0;
+}
+
+// Matching speed of a method per pair: for sparse methods the matcher alone
+// on the features of the two images (extracted once, untimed) plus the whole
+// pair; for dense ones (LoFTR) the whole pair.
+int RunBenchMatch(const std::string& method_name, int size, int keypoints, int repeat,
+                  std::string image0, std::string image1, const std::vector<std::string>& sets) {
+  std::unique_ptr<BenchScene> scene;
+  if (image0.empty() != image1.empty()) ThrowError("bench match: give both --image0 and --image1");
+  if (image0.empty()) {
+    scene = std::make_unique<BenchScene>();
+    image0 = scene->facade();
+    image1 = scene->camera();
+  }
+  if (size < 0) size = ReferenceResize(method_name, "megadepth");
+  const cv::Mat rgb0 = LoadImageRGB(image0), rgb1 = LoadImageRGB(image1);
+  const std::unique_ptr<Method> method =
+      CreateMethod(method_name, BenchMethodOptions(size, keypoints, sets));
+  std::printf("method %s  images %s (%dx%d), %s (%dx%d) resized to long side %d  threads %d\n",
+              method_name.c_str(), image0.c_str(), rgb0.cols, rgb0.rows, image1.c_str(), rgb1.cols,
+              rgb1.rows, size, TorchThreads());
+  size_t matches = 0;
+  if (method->sparse()) {
+    const Features f0 = method->Extract(rgb0), f1 = method->Extract(rgb1);
+    std::printf("keypoints %zu / %zu (at most %d per image)\n", f0.size(), f1.size(), keypoints);
+    const auto run = [&] { matches = method->MatchFeatures(f0, f1).size(); };
+    const BenchTimes t = TimeRuns(repeat, run);
+    std::printf("matches %zu\n", matches);
+    PrintTimes("match per pair (matcher only)", t);
+    PrintThroughput(run, t);
+    const BenchTimes whole =
+        TimeRuns(std::max(1, repeat / 2), [&] { method->MatchPair(rgb0, rgb1, nullptr); });
+    PrintTimes("whole pair (extract both + match)", whole);
+  } else {
+    const auto run = [&] { matches = method->MatchPair(rgb0, rgb1, nullptr).matches.size(); };
+    const BenchTimes t = TimeRuns(repeat, run);
+    std::printf("matches %zu\n", matches);
+    PrintTimes("match per pair (dense, whole pair)", t);
+    PrintThroughput(run, t);
+  }
+  std::printf("peak memory (max RSS): %.1f MiB\n", PeakRssMiB());
   return 0;
 }
 
@@ -230,18 +352,25 @@ int RunCompare(const std::vector<std::string>& dirs, const std::string& format,
 }
 
 int RunMethods() {
-  std::printf("%-14s %-10s %s\n", "method", "status", "description");
+  std::printf("%-20s %-9s %s\n", "method", "status", "description");
   for (const MethodInfo& m : ListMethods()) {
     std::string note;
     if (!m.available) {
       note = " (" + m.missing_reason + ")";
-    } else if (!m.weights.empty()) {
-      const WeightStatus w = CheckWeights(m.weights);
-      note = " [weights " + w.path + ": " + w.state +
-             (w.reconstruction ? ", a reconstruction, not the official file" : "") + "]";
+    } else {
+      for (const std::string& name : m.weights) {
+        const WeightStatus w = CheckWeights(name);
+        note += " [weights " + w.path + ": " +
+                (w.reconstruction ? "a reconstruction, not the official file" : w.state) + "]";
+      }
     }
-    std::printf("%-14s %-10s %s%s\n", m.name.c_str(), m.available ? "runnable" : "missing",
+    std::printf("%-20s %-9s %s%s\n", m.name.c_str(), m.available ? "runnable" : "missing",
                 m.description.c_str(), note.c_str());
+    if (!m.settings.empty()) {
+      std::string keys;
+      for (const std::string& kv : m.settings) keys += (keys.empty() ? "" : ", ") + kv;
+      std::printf("%-20s %-9s --set %s\n", "", "", keys.c_str());
+    }
   }
   return 0;
 }
@@ -314,6 +443,9 @@ int RunCli(int argc, char** argv) {
   app.add_option("--weights-dir", weights_dir,
                  "folder searched first for weight files (then $CITYMATCH_WEIGHTS, "
                  "~/.cache/citymatch/weights)");
+  int threads = 0;
+  app.add_option("--threads", threads,
+                 "LibTorch intra-op threads (default: all cores, or $CITYMATCH_TORCH_THREADS)");
 
   // eval
   CLI::App* eval = app.add_subcommand("eval", "evaluate a method on a benchmark");
@@ -328,6 +460,8 @@ int RunCli(int argc, char** argv) {
   eval_tum->add_option("--out", tum_out, "output folder (default results/tum_<method>)");
   int tum_viz = 0;
   eval_tum->add_option("--viz", tum_viz, "write match pictures of the first N pairs to OUT/viz");
+  std::vector<std::string> tum_sets, hp_sets, md_sets, lo_sets;
+  AddSetOption(eval_tum, &tum_sets);
 
   HPatchesEvalOptions hp;
   hp.cache_dir = DefaultFeatureCacheDir();
@@ -352,6 +486,7 @@ int RunCli(int argc, char** argv) {
                       "feature/match cache (default ~/.cache/citymatch/features; '' disables)");
   int hp_viz = 0;
   eval_hp->add_option("--viz", hp_viz, "write match pictures of the first N pairs to OUT/viz");
+  AddSetOption(eval_hp, &hp_sets);
 
   MegaDepthEvalOptions md;
   md.cache_dir = DefaultFeatureCacheDir();
@@ -368,8 +503,9 @@ int RunCli(int argc, char** argv) {
   eval_md->add_option("--ransac-th", md.ransac_th,
                       "RANSAC threshold in px; -1 sweeps 0.5..3 px and reports the best")
       ->capture_default_str();
-  eval_md->add_option("--resize", md.resize, "long side in px (0: original size)")
-      ->capture_default_str();
+  eval_md->add_option("--resize", md.resize,
+                      "long side in px (0: original size; default: the method's reference, "
+                      "1600, 1024 for loftr)");
   eval_md->add_option("--max-pairs", md.max_pairs, "evaluate only the first N pairs (0: all)");
   eval_md->add_option("--estimator", md.estimator, "opencv (RANSAC, reference) or magsac")
       ->check(CLI::IsMember({"opencv", "magsac"}))
@@ -380,6 +516,7 @@ int RunCli(int argc, char** argv) {
                       "feature/match cache (default ~/.cache/citymatch/features; '' disables)");
   int md_viz = 0;
   eval_md->add_option("--viz", md_viz, "write match pictures of the first N pairs to OUT/viz");
+  AddSetOption(eval_md, &md_sets);
 
   // methods
   CLI::App* methods = app.add_subcommand("methods", "list every method and whether it can run here");
@@ -492,6 +629,7 @@ int RunCli(int argc, char** argv) {
       ->capture_default_str();
   localize->add_option("--out", lo.out_file, "pose.json (written only for an accepted pose)");
   localize->add_option("--viz", lo.viz_file, "PNG of the matches of the best facade");
+  AddSetOption(localize, &lo_sets);
 
   // bench
   CLI::App* bench = app.add_subcommand("bench", "speed and memory measurements");
@@ -504,6 +642,21 @@ int RunCli(int argc, char** argv) {
   bench_extract->add_option("--repeat", bench_repeat, "timed runs")->capture_default_str();
   bench_extract->add_option("--image", bench_image,
                             "image to extract (default: a procedural street image)");
+  std::vector<std::string> bench_sets;
+  AddSetOption(bench_extract, &bench_sets);
+  CLI::App* bench_match = bench->add_subcommand(
+      "match", "time per pair of a matcher (2048 keypoints per image) and peak memory");
+  std::string bench_image0, bench_image1;
+  int bench_match_size = -1, bench_keypoints = 2048, bench_match_repeat = 5;
+  bench_match->add_option("--method", bench_method, "method name")->required();
+  bench_match->add_option("--size", bench_match_size,
+                          "long side in px (default: the method's reference, 1600; LoFTR 1024)");
+  bench_match->add_option("--keypoints", bench_keypoints, "keypoints per image (LoFTR: matches)")
+      ->capture_default_str();
+  bench_match->add_option("--repeat", bench_match_repeat, "timed runs")->capture_default_str();
+  bench_match->add_option("--image0", bench_image0, "first image (default: a procedural facade)");
+  bench_match->add_option("--image1", bench_image1, "second image (default: a procedural view)");
+  AddSetOption(bench_match, &bench_sets);
 
   // compare
   CLI::App* compare = app.add_subcommand(
@@ -535,6 +688,13 @@ int RunCli(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
   if (quiet) SetLogLevel(LogLevel::kWarning);
   if (!weights_dir.empty()) SetWeightsDir(weights_dir);
+  if (threads < 0) ThrowError("--threads: expected a positive count");
+  SetTorchThreads(threads);
+  tum.method_settings = ParseSets(tum_sets);
+  hp.method_settings = ParseSets(hp_sets);
+  md.method_settings = ParseSets(md_sets);
+  lo.method_options.settings = ParseSets(lo_sets);
+  if (lo.method == "loftr") lo.method_options.resize = ReferenceResize("loftr", "tum");
 
   if (eval_tum->parsed()) return RunEvalTum(tum, tum_out, tum_viz);
   if (eval_hp->parsed()) return RunEvalHPatches(hp, hp_out, hp_viz);
@@ -586,7 +746,11 @@ int RunCli(int argc, char** argv) {
     return 0;
   }
   if (bench_extract->parsed()) {
-    return RunBenchExtract(bench_method, bench_size, bench_repeat, bench_image);
+    return RunBenchExtract(bench_method, bench_size, bench_repeat, bench_image, bench_sets);
+  }
+  if (bench_match->parsed()) {
+    return RunBenchMatch(bench_method, bench_match_size, bench_keypoints, bench_match_repeat,
+                         bench_image0, bench_image1, bench_sets);
   }
   if (compare->parsed()) return RunCompare(compare_dirs, compare_format, compare_out, compare_plot);
   if (methods->parsed()) return RunMethods();

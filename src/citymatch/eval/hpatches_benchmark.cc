@@ -227,6 +227,7 @@ MethodOptions HPatchesMethodOptions(const HPatchesEvalOptions& options) {
   method_options.resize = options.resize;
   method_options.resize_side = ResizeSide::kShort;
   method_options.max_keypoints = options.max_keypoints;
+  method_options.settings = options.method_settings;
   method_options.black_white_mask = false;
   return method_options;
 }
@@ -346,9 +347,10 @@ HPatchesEvalResult RunHPatchesEval(const HPatchesEvalOptions& options) {
   const json summary = SummarizeHPatches(result.pairs, pair_options.thresholds);
   json ordered;
   ordered["method"] = options.method;
-  if (const std::string w = MethodWeightsName(options.method); !w.empty()) {
-    // Which file the numbers come from, and whether it is a known stand-in.
-    ordered["weights"] = WeightsSummaryEntry(w);
+  if (!MethodWeights(options.method, options.method_settings).empty()) {
+    // Which files the numbers come from, and whether any is a known stand-in.
+    ordered["weights"] = MethodWeightsSummary(options.method, options.method_settings);
+    ordered["reconstructed_weights"] = MethodUsesReconstructedWeights(options.method, options.method_settings);
   }
   ordered["estimator"] = options.estimator;
   for (const std::string& key : HPatchesSummaryKeys()) {
@@ -361,6 +363,7 @@ HPatchesEvalResult RunHPatchesEval(const HPatchesEvalOptions& options) {
   ordered["subset"] = options.subset.empty() ? "all" : options.subset;
   ordered["resize"] = options.resize;
   ordered["max_keypoints"] = options.max_keypoints;
+  if (!options.method_settings.empty()) ordered["settings"] = options.method_settings;
   {
     std::vector<double> te, tm;
     for (const json& p : result.pairs) {

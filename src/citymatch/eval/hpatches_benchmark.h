@@ -30,6 +30,7 @@ struct HPatchesEvalOptions {
   // PROTOCOLS.md: short side 480 px, 1024 keypoints, no black/white mask.
   int resize = 480;
   int max_keypoints = 1024;
+  std::map<std::string, std::string> method_settings;  // --set KEY=VALUE
 };
 
 struct HPatchesEvalResult {

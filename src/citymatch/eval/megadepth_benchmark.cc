@@ -249,9 +249,10 @@ json SummarizeMegaDepth(const std::vector<json>& records, const std::vector<doub
   return s;
 }
 
-MethodOptions MegaDepthMethodOptions(int resize) {
+MethodOptions MegaDepthMethodOptions(const MegaDepthEvalOptions& options) {
   MethodOptions mo;
-  mo.resize = resize;
+  mo.resize = options.resize < 0 ? ReferenceResize(options.method, "megadepth") : options.resize;
+  mo.settings = options.method_settings;
   mo.resize_side = ResizeSide::kLong;
   mo.max_keypoints = 2048;
   mo.black_white_mask = false;  // photos, not textures with black padding
@@ -261,7 +262,7 @@ MethodOptions MegaDepthMethodOptions(int resize) {
 std::vector<PairPicture> MegaDepthPairPictures(const MegaDepthEvalOptions& options, int n,
                                                double th) {
   CalibratedPairsDataset dataset = LoadCalibratedPairs(options.data_dir, options.pairs);
-  const MethodOptions mo = MegaDepthMethodOptions(options.resize);
+  const MethodOptions mo = MegaDepthMethodOptions(options);
   const std::unique_ptr<Method> method = CreateMethod(options.method, mo);
   FeatureCache cache(options.cache_dir,
                      MethodConfigString(options.method, mo));
@@ -307,7 +308,7 @@ MegaDepthEvalResult RunMegaDepthEval(const MegaDepthEvalOptions& options) {
   }
   if (dataset.pairs.empty()) ThrowError(dataset.pairs_file + ": no pairs to evaluate");
 
-  const MethodOptions mo = MegaDepthMethodOptions(options.resize);
+  const MethodOptions mo = MegaDepthMethodOptions(options);
   const std::unique_ptr<Method> method = CreateMethod(options.method, mo);
   if (method->needs_ground_truth()) {
     ThrowError("method " + options.method + " needs facade ground truth; not usable on " +
@@ -361,9 +362,10 @@ MegaDepthEvalResult RunMegaDepthEval(const MegaDepthEvalOptions& options) {
   const json summary = SummarizeMegaDepth(records, thresholds);
   json ordered;
   ordered["method"] = options.method;
-  if (const std::string w = MethodWeightsName(options.method); !w.empty()) {
-    // Which file the numbers come from, and whether it is a known stand-in.
-    ordered["weights"] = WeightsSummaryEntry(w);
+  if (!MethodWeights(options.method, mo.settings).empty()) {
+    // Which files the numbers come from, and whether any is a known stand-in.
+    ordered["weights"] = MethodWeightsSummary(options.method, mo.settings);
+    ordered["reconstructed_weights"] = MethodUsesReconstructedWeights(options.method, mo.settings);
   }
   ordered["estimator"] = options.estimator;
   ordered["ransac_th"] = options.ransac_th;
@@ -373,8 +375,9 @@ MegaDepthEvalResult RunMegaDepthEval(const MegaDepthEvalOptions& options) {
   for (auto it = summary.begin(); it != summary.end(); ++it) {
     if (!ordered.contains(it.key())) ordered[it.key()] = it.value();
   }
-  ordered["resize"] = options.resize;
+  ordered["resize"] = mo.resize;
   ordered["max_keypoints"] = mo.max_keypoints;
+  if (!mo.settings.empty()) ordered["settings"] = mo.settings;
   ordered["pairs_file"] = dataset.pairs_file;
   {
     std::vector<double> te, tm;

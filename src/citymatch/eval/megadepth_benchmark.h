@@ -26,7 +26,8 @@ struct MegaDepthEvalOptions {
   std::string method;
   std::string out_dir;               // empty: write nothing, no resume
   double ransac_th = -1.0;           // px; -1: sweep RelativePoseSweepThresholds()
-  int resize = 1600;                 // long side (1024 for LoFTR in the reference); 0 keeps size
+  int resize = -1;  // long side; 0 keeps the size; -1: the method's reference (1600, LoFTR 1024)
+  std::map<std::string, std::string> method_settings;  // --set KEY=VALUE
   std::string estimator = "opencv";  // "opencv" (RANSAC) or "magsac"
   int jobs = 0;                      // <= 0: number of cores
   bool overwrite = false;            // recompute stored records
@@ -81,9 +82,9 @@ nlohmann::json SummarizeMegaDepth(const std::vector<nlohmann::json>& records,
                                   const std::vector<double>& thresholds);
 
 
-// The MethodOptions of the benchmark: long side `resize`, 2048 keypoints,
-// no black/white mask.
-MethodOptions MegaDepthMethodOptions(int resize);
+// The MethodOptions of the benchmark: long side `resize` (-1: the method's
+// reference size), 2048 keypoints, no black/white mask, the --set settings.
+MethodOptions MegaDepthMethodOptions(const MegaDepthEvalOptions& options);
 
 // "0.5", "1", "1.5", ... (the keys of a record's "poses").
 std::string FormatMegaDepthThreshold(double th);

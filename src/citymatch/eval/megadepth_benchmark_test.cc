@@ -253,12 +253,19 @@ TEST(FormatMegaDepthTable, OneRowPerSummary) {
   EXPECT_EQ(lines, 4);
 }
 
+MegaDepthEvalOptions WithResize(int resize) {
+  MegaDepthEvalOptions o;
+  o.method = "sift+flann";
+  o.resize = resize;
+  return o;
+}
+
 // The sift+flann correspondences of all temple pairs at the benchmark's
 // settings, computed once per test binary.
 const std::vector<PairMatches>& TempleMatches() {
   static const std::vector<PairMatches> kMatches = [] {
     const CalibratedPairsDataset d = LoadCalibratedPairs(kTempleRoot);
-    const std::unique_ptr<Method> method = CreateMethod("sift+flann", MegaDepthMethodOptions(1600));
+    const std::unique_ptr<Method> method = CreateMethod("sift+flann", MegaDepthMethodOptions(WithResize(1600)));
     FeatureCache cache("", "test");
     std::vector<PairMatches> out;
     for (const CalibratedPair& p : d.pairs) {
@@ -402,7 +409,7 @@ TEST(MegaDepthParity, TempleSummaryMatchesGlueFactory) {
 TEST(MegaDepthParity, TemplePairOneGroundTruthExplainsSiftMatches) {
   const CalibratedPairsDataset d = LoadCalibratedPairs(kTempleRoot);
   const CalibratedPair& p = d.pairs[0];
-  const std::unique_ptr<Method> method = CreateMethod("sift+flann", MegaDepthMethodOptions(0));
+  const std::unique_ptr<Method> method = CreateMethod("sift+flann", MegaDepthMethodOptions(WithResize(0)));
   const PairMatches pm = method->MatchPair(LoadImageRGB(d.ImagePath(p.name0)),
                                            LoadImageRGB(d.ImagePath(p.name1)), nullptr);
   auto median_px = [&](const Rigid3d& pose) {

@@ -29,14 +29,16 @@ std::string MethodConfigString(const std::string& method, const MethodOptions& o
   // Features and records depend on the weight file too: a different file
   // must never reuse them.
   std::string weights;
-  if (const std::string w = MethodWeightsName(method); !w.empty()) {
-    weights = "|weights=" + WeightsSummaryEntry(w).value("sha256", std::string("none"));
+  for (const std::string& w : MethodWeights(method, o.settings)) {
+    weights += "|weights=" + WeightsSummaryEntry(w).value("sha256", std::string("none"));
   }
+  std::string settings;
+  for (const auto& [key, value] : o.settings) settings += "|set:" + key + "=" + value;
   return method + weights + "|resize=" + std::to_string(o.resize) +
          "|side=" + (o.resize_side == ResizeSide::kLong ? "long" : "short") +
          "|kp=" + std::to_string(o.max_keypoints) + "|bwmask=" + (o.black_white_mask ? "1" : "0") +
          "|ratio=" + std::to_string(o.ratio) + "|nn_ratio=" + std::to_string(o.nn_ratio) +
-         "|nn_distance=" + std::to_string(o.nn_distance);
+         "|nn_distance=" + std::to_string(o.nn_distance) + settings;
 }
 
 std::vector<nlohmann::json> RunPairs(int n, const std::function<nlohmann::json(int)>& evaluate,

@@ -157,7 +157,9 @@ TumEvalResult RunTumEval(const TumEvalOptions& options) {
   if (dataset.pairs.empty()) ThrowError(dataset.pairs_file + ": no pairs to evaluate");
 
   MethodOptions method_options;
-  method_options.resize = options.resize;
+  method_options.resize =
+      options.resize < 0 ? ReferenceResize(options.method, "tum") : options.resize;
+  method_options.settings = options.method_settings;
   const std::unique_ptr<Method> method = CreateMethod(options.method, method_options);
   const std::string method_config = MethodConfigString(options.method, method_options);
 
@@ -340,9 +342,10 @@ TumEvalResult RunTumEval(const TumEvalOptions& options) {
   json summary = SummarizeTum(per_threshold, thresholds, &best);
   json ordered;
   ordered["method"] = options.method;
-  if (const std::string w = MethodWeightsName(options.method); !w.empty()) {
-    // Which file the numbers come from, and whether it is a known stand-in.
-    ordered["weights"] = WeightsSummaryEntry(w);
+  if (!MethodWeights(options.method, method_options.settings).empty()) {
+    // Which files the numbers come from, and whether any is a known stand-in.
+    ordered["weights"] = MethodWeightsSummary(options.method, method_options.settings);
+    ordered["reconstructed_weights"] = MethodUsesReconstructedWeights(options.method, method_options.settings);
   }
   for (const std::string& key : TumSummaryKeys()) {
     if (key != "method" && summary.contains(key)) ordered[key] = summary[key];
@@ -353,7 +356,8 @@ TumEvalResult RunTumEval(const TumEvalOptions& options) {
   ordered["benchmark"] = "tum";
   ordered["estimator"] = options.estimator;
   ordered["mapping"] = options.mapping;
-  ordered["resize"] = options.resize;
+  ordered["resize"] = method_options.resize;
+  if (!method_options.settings.empty()) ordered["settings"] = method_options.settings;
   ordered["pose_refinement"] = options.refine;
   ordered["pnp_iterations"] = options.pnp_iterations;
   ordered["pairs_file"] = dataset.pairs_file;

@@ -27,7 +27,8 @@ struct TumEvalOptions {
   std::string method;
   std::string out_dir;              // empty: write nothing
   double ransac_th = 10.0;          // -1: sweep AbsolutePoseSweepThresholds()
-  int resize = 1600;                // long side for both images; 0 keeps the size
+  int resize = -1;   // long side for both images; 0 keeps the size; -1: the method's reference
+  std::map<std::string, std::string> method_settings;  // --set KEY=VALUE
   int max_pairs = 0;                // 0: all
   bool refine = false;              // LM refinement of the PnP inliers
   int pnp_iterations = 100;

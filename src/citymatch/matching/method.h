@@ -1,6 +1,8 @@
 #pragma once
 
+#include <map>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 #include <string>
 #include <vector>
@@ -22,7 +24,19 @@ struct MethodOptions {
   double ratio = 0.7;           // sift+flann ratio test
   double nn_ratio = 0.0;        // superpoint+nn / disk+nn ratio test (<= 0: off, glue-factory)
   double nn_distance = 0.0;     // their L2 descriptor distance threshold (<= 0: off)
+  // The CLI's `--set KEY=VALUE` overrides of a method's reference settings
+  // (e.g. matcher.depth_confidence=0.95). CreateMethod rejects keys the
+  // method does not know, listing those it does.
+  std::map<std::string, std::string> settings;
 };
+
+// Parses "KEY=VALUE" into options->settings (Error naming the bad text).
+void AddMethodSetting(const std::string& key_value, MethodOptions* options);
+
+// The reference resize of a method on a benchmark ("tum", "megadepth",
+// "hpatches"; PROTOCOLS.md): long side 1600 px, 1024 for LoFTR (and for
+// disk+lightglue on the camera-to-texture pairs); HPatches short side 480.
+int ReferenceResize(const std::string& method, const std::string& benchmark);
 
 // Ground truth of a pair, for methods that are defined from it (oracle).
 struct PairGroundTruth {
@@ -79,11 +93,20 @@ struct MethodInfo {
   std::string description;
   bool available = true;
   std::string missing_reason;
-  std::string weights;  // weight-manifest name ("" for methods without weights)
+  std::vector<std::string> weights;  // weight-manifest names it loads (extractor, matcher)
+  std::vector<std::string> settings;  // keys `--set` accepts, with their defaults "key=value"
 };
 
-// The weight-manifest name a method loads ("" when it needs none).
-std::string MethodWeightsName(const std::string& method);
+using MethodSettings = std::map<std::string, std::string>;
+// The weight-manifest names a method loads (empty when it needs none);
+// `settings` can change them (superpoint+superglue matcher.weights=indoor).
+std::vector<std::string> MethodWeights(const std::string& method,
+                                       const MethodSettings& settings = {});
+// The "weights" entry of summary.json: one WeightsSummaryEntry per file.
+nlohmann::json MethodWeightsSummary(const std::string& method, const MethodSettings& settings = {});
+// True when any weight file the method loads is a known reconstruction.
+bool MethodUsesReconstructedWeights(const std::string& method,
+                                    const MethodSettings& settings = {});
 
 std::vector<MethodInfo> ListMethods();
 // Throws Error for an unknown method (listing the known ones).

@@ -4,6 +4,7 @@
 #include <torch/torch.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 
 #include <cstdlib>
@@ -12,9 +13,22 @@
 
 namespace citymatch {
 
+namespace {
+std::atomic<int> g_threads_flag{0};
+}  // namespace
+
+void SetTorchThreads(int n) {
+  if (n <= 0) return;
+  g_threads_flag = n;
+  at::set_num_threads(n);
+}
+
+int TorchThreads() { return at::get_num_threads(); }
+
 void UseHardwareTorchThreads() {
   static std::once_flag once;
   std::call_once(once, [] {
+    if (g_threads_flag > 0) return;  // --threads already applied
     int threads = static_cast<int>(std::thread::hardware_concurrency());
     if (const char* env = std::getenv("CITYMATCH_TORCH_THREADS")) {
       const int n = std::atoi(env);

@@ -7,6 +7,12 @@ namespace citymatch {
 // CITYMATCH_TORCH_THREADS overrides the count. Cheap after the first call.
 void UseHardwareTorchThreads();
 
+// The CLI's --threads: fixes the intra-op thread count (n > 0) before or
+// after UseHardwareTorchThreads, overriding CITYMATCH_TORCH_THREADS.
+void SetTorchThreads(int n);
+// The intra-op thread count LibTorch uses now.
+int TorchThreads();
+
 // Single-precision matrix-product throughput of LibTorch on this machine
 // (GFLOP/s, n x n times n x n, best of `repeat`): the baseline network
 // throughput is compared against.
