@@ -14,12 +14,21 @@ namespace citymatch {
 struct LoftrOptions {
   float coarse_threshold = 0.2f;  // dual-softmax confidence
   int max_matches = 2048;         // top-k by confidence (<= 0: all)
+  // Channels-last (NHWC) convolutions in the backbone: the same numbers up
+  // to rounding, faster on CPU.
+  bool channels_last = true;
 };
 
+// When there are more than max_matches, the top max_matches by confidence in
+// torch.topk's order (descending); otherwise all, in the reference's order
+// (row-major coarse cell of image 0).
 struct LoftrMatches {
-  std::vector<Eigen::Vector2d> keypoints0;  // pixels of image 0 (fine positions)
-  std::vector<Eigen::Vector2d> keypoints1;
+  std::vector<Eigen::Vector2d> keypoints0;  // pixels of image 0 (coarse cell, 8 px grid)
+  std::vector<Eigen::Vector2d> keypoints1;  // pixels of image 1 (fine-refined)
   std::vector<float> confidence;            // coarse dual-softmax confidence
+  // Coarse cells (row-major index into each image's 1/8 grid) of the match.
+  std::vector<int64_t> cells0, cells1;
+  size_t size() const { return confidence.size(); }
 };
 
 // LoFTR (zju3dv/LoFTR, kornia.feature.LoFTR): ResNet-FPN 8/2 backbone,
