@@ -14,9 +14,10 @@ namespace citymatch {
 struct LoftrOptions {
   float coarse_threshold = 0.2f;  // dual-softmax confidence
   int max_matches = 2048;         // top-k by confidence (<= 0: all)
-  // Channels-last (NHWC) convolutions in the backbone: the same numbers up
-  // to rounding, faster on CPU.
-  bool channels_last = true;
+  // Channels-last (NHWC) backbone convolutions: the same network up to
+  // rounding (other oneDNN kernels). Off by default: NCHW reproduces the
+  // reference bit for bit.
+  bool channels_last = false;
 };
 
 // When there are more than max_matches, the top max_matches by confidence in

@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdlib>
 #include <cstdio>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -99,7 +100,8 @@ struct Diffs {
 // Same matches in the same order: cells identical (when the fixture has
 // them), image-0 keypoints exact, image-1 keypoints within 1e-3 px,
 // confidence within 1e-4.
-Diffs ExpectSameMatches(const LoftrMatches& got, const RefMatches& ref, const std::string& what) {
+Diffs ExpectSameMatches(const LoftrMatches& got, const RefMatches& ref, const std::string& what,
+                        double kpt_tol = 1e-3) {
   Diffs d;
   const size_t n = ref.conf.size();
   EXPECT_EQ(got.size(), n) << what;
@@ -115,7 +117,7 @@ Diffs ExpectSameMatches(const LoftrMatches& got, const RefMatches& ref, const st
                        std::abs(got.keypoints1[k].y() - ref.kpts1[2 * k + 1])});
     d.conf = std::max(d.conf, std::abs(double(got.confidence[k]) - ref.conf[k]));
   }
-  EXPECT_LE(d.kpts, 1e-3) << what;
+  EXPECT_LE(d.kpts, kpt_tol) << what;
   EXPECT_LE(d.conf, 1e-4) << what;
   std::printf("[parity] %-36s n=%zu max|dkpt1|=%.3g px max|dconf|=%.3g\n", what.c_str(), n,
               d.kpts, d.conf);
@@ -125,7 +127,8 @@ Diffs ExpectSameMatches(const LoftrMatches& got, const RefMatches& ref, const st
 // Top-k: torch.topk's order among (near-)equal confidences is not a contract,
 // so both sides are compared as sets sorted by image-0 keypoint (distinct:
 // one match per coarse cell), after checking the C++ order is descending.
-void ExpectSameTopK(const LoftrMatches& got, const RefMatches& ref, const std::string& what) {
+void ExpectSameTopK(const LoftrMatches& got, const RefMatches& ref, const std::string& what,
+                    double kpt_tol) {
   for (size_t k = 1; k < got.size(); ++k) {
     EXPECT_GE(got.confidence[k - 1], got.confidence[k]) << what << " not descending at " << k;
   }
@@ -154,10 +157,14 @@ void ExpectSameTopK(const LoftrMatches& got, const RefMatches& ref, const std::s
     sorted_ref.kpts1.insert(sorted_ref.kpts1.end(), {ref.kpts1[2 * k], ref.kpts1[2 * k + 1]});
     sorted_ref.conf.push_back(ref.conf[k]);
   }
-  ExpectSameMatches(sorted_got, sorted_ref, what + " (top-k, as sets)");
+  ExpectSameMatches(sorted_got, sorted_ref, what + " (top-k, as sets)", kpt_tol);
 }
 
+// NCHW is the reference's layout (bit-identical here). NHWC convolutions
+// round differently, and the test weights (norm2 x 16) amplify that in the
+// fine heatmap to ~2.4e-3 px on image 1: 5e-3 px for that layout.
 void RunCase(const std::string& name, bool channels_last) {
+  const double kpt_tol = channels_last ? 5e-3 : 1e-3;
   const nlohmann::json& c = Meta()["cases"][name];
   LoftrOptions o;
   o.coarse_threshold = c["coarse_threshold"].get<float>();
@@ -169,7 +176,7 @@ void RunCase(const std::string& name, bool channels_last) {
   {
     Loftr loftr(TestWeights(), o);
     const LoftrMatches all = loftr.Match(g0, g1);
-    ExpectSameMatches(all, LoadRef(name + ".", true), tag);
+    ExpectSameMatches(all, LoadRef(name + ".", true), tag, kpt_tol);
     EXPECT_EQ(static_cast<int>(all.size()), c["n"].get<int>());
   }
   o.max_matches = c["topk"].get<int>();
@@ -177,9 +184,9 @@ void RunCase(const std::string& name, bool channels_last) {
   const LoftrMatches top = loftr.Match(g0, g1);
   const RefMatches ref_top = LoadRef(name + ".top.", false);
   if (c["n"].get<int>() > o.max_matches) {
-    ExpectSameTopK(top, ref_top, tag);
+    ExpectSameTopK(top, ref_top, tag, kpt_tol);
   } else {
-    ExpectSameMatches(top, ref_top, tag + " (n <= k: all, reference order)");
+    ExpectSameMatches(top, ref_top, tag + " (n <= k: all, reference order)", kpt_tol);
   }
 }
 
@@ -201,6 +208,7 @@ TEST(Loftr, OfficialParametersAndSyntheticWeightsMatchTheScript) {
 
 TEST(Loftr, ParityDefaultThreshold) {
   ASSERT_GT(Meta()["cases"]["default"]["n"].get<int>(), 0);
+  RunCase("default", false);
   RunCase("default", true);
 }
 
@@ -212,7 +220,7 @@ TEST(Loftr, ParityLowThreshold) {
 
 TEST(Loftr, ParityDifferentSizes) {
   ASSERT_GE(Meta()["cases"]["low_sizes"]["n"].get<int>(), 10);
-  RunCase("low_sizes", true);
+  RunCase("low_sizes", false);
 }
 
 TEST(Loftr, RejectsBadImages) {
@@ -262,6 +270,8 @@ TEST(Loftr, LightningCheckpointPrefixAndMissingKey) {
 
 // Not part of the suite (run with --gtest_also_run_disabled_tests): the
 // reference's --time input, 1024 x 768 boat1/boat2, test weights.
+// CITYMATCH_LOFTR_TIME_RUNS (3; warm-up when > 1), CITYMATCH_LOFTR_TIME_LAYOUT
+// (nchw | nhwc | both), CITYMATCH_TORCH_THREADS=2 to compare with the script.
 TEST(Loftr, DISABLED_Time1024x768) {
   const std::string boat = std::string(CITYMATCH_SHARED_DIR) + "/data/boat/";
   cv::Mat g[2];
@@ -273,14 +283,19 @@ TEST(Loftr, DISABLED_Time1024x768) {
     cv::resize(u8, r, cv::Size(1024, 768), 0, 0, cv::INTER_AREA);
     r.convertTo(g[k], CV_32F, 1.0 / 255.0);
   }
-  for (bool cl : {true, false}) {
+  const char* runs_env = std::getenv("CITYMATCH_LOFTR_TIME_RUNS");
+  const int runs = runs_env ? std::max(1, std::atoi(runs_env)) : 3;
+  const char* layout = std::getenv("CITYMATCH_LOFTR_TIME_LAYOUT");  // nchw | nhwc | both
+  const std::string which = layout ? layout : "both";
+  for (bool cl : {false, true}) {
+    if (which != "both" && which != (cl ? "nhwc" : "nchw")) continue;
     LoftrOptions o;
     o.channels_last = cl;
     Loftr loftr(TestWeights(), o);
-    loftr.Match(g[0], g[1]);  // warm-up
+    if (runs > 1) loftr.Match(g[0], g[1]);  // warm-up
     std::vector<double> ms;
     size_t n = 0;
-    for (int r = 0; r < 3; ++r) {
+    for (int r = 0; r < runs; ++r) {
       const auto t0 = std::chrono::steady_clock::now();
       n = loftr.Match(g[0], g[1]).size();
       ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
@@ -289,9 +304,11 @@ TEST(Loftr, DISABLED_Time1024x768) {
     std::sort(ms.begin(), ms.end());
     rusage u{};
     getrusage(RUSAGE_SELF, &u);
-    std::printf("[time] LoFTR 1024x768 channels_last=%d: median %.0f ms/pair (%.0f %.0f %.0f), "
-                "%zu matches, peak RSS %.0f MiB, torch threads %d\n",
-                cl, ms[1], ms[0], ms[1], ms[2], n, u.ru_maxrss / 1024.0, at::get_num_threads());
+    std::printf("[time] LoFTR 1024x768 channels_last=%d: median %.0f ms/pair over %d runs "
+                "(min %.0f, max %.0f), %zu matches, peak RSS %.0f MiB, torch threads %d\n",
+                cl, ms[ms.size() / 2], runs, ms.front(), ms.back(), n, u.ru_maxrss / 1024.0,
+                at::get_num_threads());
+    std::fflush(stdout);
   }
 }
 
