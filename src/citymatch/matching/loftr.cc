@@ -4,7 +4,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <map>
 #include <string>
+#include <vector>
 
 #include "citymatch/core/error.h"
 #include "citymatch/features/torch_util.h"
