@@ -204,6 +204,9 @@ class LoftrMethod : public Method {
     LoftrOptions o;
     o.coarse_threshold = static_cast<float>(s.Number("matcher.coarse_threshold", 0.2));
     o.max_matches = s.Integer("matcher.max_matches", options.max_keypoints);
+    // NHWC convolutions: faster here, equal to the reference within 3e-3 px
+    // rather than bit for bit (loftr_test.cc), hence off by default.
+    o.channels_last = s.Integer("matcher.channels_last", 0) != 0;
     loftr_ = std::make_unique<Loftr>(ReadCheckpoint(ResolveWeights("loftr-outdoor")), o);
   }
 

@@ -136,7 +136,8 @@ std::vector<MethodInfo> ListMethods() {
       LearnedMethodInfo("loftr", {"loftr-outdoor"},
                         "LoFTR outdoor (dense; gray, 1024 px, sides cropped to multiples of 8, "
                         "coarse threshold 0.2, top max_keypoints matches by confidence)",
-                        {"matcher.coarse_threshold=0.2", "matcher.max_matches=<max_keypoints>"}),
+                        {"matcher.coarse_threshold=0.2", "matcher.max_matches=<max_keypoints>",
+                         "matcher.channels_last=0"}),
   };
 }
 
