@@ -334,7 +334,14 @@ SuperGlueOutput SuperGlue::Forward(const Features& f0, const Features& f1) const
     x = Apply(net.encoder[i], x);
     if (i < net.encoder_bn.size()) x = ApplyBatchNormRelu(net.encoder_bn[i], x);
   }
-  torch::Tensor desc = torch::empty({d, nt}, torch::kFloat32);
+  // desc and the merged message share one (2d, nt) buffer, the input of the
+  // layer MLP, so the reference's cat([x, message]) costs no copy. All
+  // large buffers are allocated once per call (at 2048 points the attention
+  // matrices are 64 MB; fresh ones per layer cost more in page faults than
+  // the softmax itself).
+  torch::Tensor stacked = torch::empty({2 * d, nt}, torch::kFloat32);
+  torch::Tensor desc = stacked.narrow(0, 0, d);
+  torch::Tensor merged = stacked.narrow(0, d, d);
   auto put = [&](const Features& f, int64_t off, int64_t n) {
     const cv::Mat m = f.descriptors.isContinuous() ? f.descriptors : f.descriptors.clone();
     torch::Tensor t = torch::from_blob(const_cast<uchar*>(m.data), {n, d}, torch::kFloat32);
@@ -345,23 +352,30 @@ SuperGlueOutput SuperGlue::Forward(const Features& f0, const Features& f1) const
   desc.add_(x);
 
   const int64_t off[2] = {0, n0}, cnt[2] = {n0, n1};
+  const int64_t nmax = std::max(n0, n1);
   torch::Tensor message = torch::empty({d, nt}, torch::kFloat32);
+  torch::Tensor qkv = torch::empty({3 * d, nt}, torch::kFloat32);
+  torch::Tensor sim_buf = torch::empty({kHeads * nmax * nmax}, torch::kFloat32);
+  torch::Tensor prob_buf = torch::empty({kHeads * nmax * nmax}, torch::kFloat32);
   for (const GnnLayer& g : net.layers) {
-    const torch::Tensor qkv = Apply(g.qkv, desc);  // (3d, nt)
+    torch::addmm_out(qkv, g.qkv.bias.unsqueeze(1), g.qkv.weight, desc);
     for (int i = 0; i < 2; ++i) {
       const int src = g.cross ? 1 - i : i;
-      const torch::Tensor q = qkv.narrow(0, 0, d).narrow(1, off[i], cnt[i]).view({kHeads, dh, cnt[i]});
-      const torch::Tensor k =
-          qkv.narrow(0, d, d).narrow(1, off[src], cnt[src]).view({kHeads, dh, cnt[src]});
+      const int64_t n = cnt[i], m = cnt[src];
+      const torch::Tensor q = qkv.narrow(0, 0, d).narrow(1, off[i], n).view({kHeads, dh, n});
+      const torch::Tensor k = qkv.narrow(0, d, d).narrow(1, off[src], m).view({kHeads, dh, m});
       const torch::Tensor v =
-          qkv.narrow(0, 2 * d, d).narrow(1, off[src], cnt[src]).view({kHeads, dh, cnt[src]});
-      torch::Tensor prob = torch::softmax(torch::bmm(q.transpose(1, 2), k), -1);  // (h, n, m)
-      message.narrow(1, off[i], cnt[i])
-          .view({kHeads, dh, cnt[i]})
+          qkv.narrow(0, 2 * d, d).narrow(1, off[src], m).view({kHeads, dh, m});
+      torch::Tensor sim = sim_buf.narrow(0, 0, kHeads * n * m).view({kHeads, n, m});
+      torch::Tensor prob = prob_buf.narrow(0, 0, kHeads * n * m).view({kHeads, n, m});
+      torch::bmm_out(sim, q.transpose(1, 2), k);
+      at::_softmax_out(prob, sim, -1, false);
+      message.narrow(1, off[i], n)
+          .view({kHeads, dh, n})
           .copy_(torch::bmm(v, prob.transpose(1, 2)));
     }
-    const torch::Tensor merged = Apply(g.merge, message);
-    torch::Tensor hidden = ApplyBatchNormRelu(g.bn, Apply(g.mlp0, torch::cat({desc, merged}, 0)));
+    torch::addmm_out(merged, g.merge.bias.unsqueeze(1), g.merge.weight, message);
+    torch::Tensor hidden = ApplyBatchNormRelu(g.bn, Apply(g.mlp0, stacked));
     desc.add_(Apply(g.mlp1, hidden));
   }
   const torch::Tensor mdesc = Apply(net.final_proj, desc);

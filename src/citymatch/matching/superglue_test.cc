@@ -169,6 +169,13 @@ TEST(SuperGlue, ParityWith100SinkhornIterations) {
   SuperGlue sg(Weights(), options);
   const SuperGlueOutput o = sg.Forward(FixtureFeatures(0), FixtureFeatures(1));
   EXPECT_GE(ExpectParity(o, "100", "official size, 100 iterations"), 20);
+  // The reference's 50- and 100-iteration scores differ far beyond the
+  // tolerance, so passing both tests shows the option drives the loop.
+  const std::vector<float> s50 = Floats(Fixture().at("matching_scores0_50"));
+  const std::vector<float> s100 = Floats(Fixture().at("matching_scores0_100"));
+  double diff = 0;
+  for (size_t i = 0; i < s50.size(); ++i) diff = std::max(diff, std::abs(double(s50[i]) - s100[i]));
+  EXPECT_GT(diff, 1e-3);
 }
 
 TEST(SuperGlue, LoadsAReferenceCheckpointFile) {
