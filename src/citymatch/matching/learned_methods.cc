@@ -118,12 +118,15 @@ class LearnedExtractor {
 };
 
 // Features of the original image -> the same features in the frame of the
-// resized image the extractor saw (pixel-centre convention), with its size.
-Features InExtractorFrame(const Features& f) {
+// resized image the extractor saw, with its size, shifted by `offset` px.
+// glue-factory's SuperPoint reports pixel centres at +0.5 (its other
+// extractors at +0), and that is what its LightGlue / SuperGlue are fed.
+Features InExtractorFrame(const Features& f, double offset) {
   Features r;
   r.keypoints.reserve(f.size());
   for (const Eigen::Vector2d& kp : f.keypoints) {
-    r.keypoints.push_back(ToResizedResolution(kp, f.scale_x, f.scale_y));
+    r.keypoints.push_back(ToResizedResolution(kp, f.scale_x, f.scale_y) +
+                          Eigen::Vector2d(offset, offset));
   }
   r.scores = f.scores;
   r.descriptors = f.descriptors;  // shared, not copied
@@ -139,7 +142,8 @@ class SparseLearnedMethod : public Method {
                       const MethodOptions& options)
       : name_(std::move(name)),
         options_(options),
-        extractor_(extractor, options, matcher != "nn") {
+        extractor_(extractor, options, matcher != "nn"),
+        offset_(extractor == "superpoint" ? 0.5 : 0.0) {
     const Settings s(options);
     if (matcher == "nn") {
       nn_.ratio = options.nn_ratio;
@@ -160,16 +164,17 @@ class SparseLearnedMethod : public Method {
       const std::string weights = extractor == "xfeat" ? "lighterglue" : extractor + "-lightglue";
       lightglue_ = std::make_unique<LightGlue>(ReadCheckpoint(ResolveWeights(weights)), o);
       match_ = [this](const Features& a, const Features& b) {
-        return lightglue_->Match(InExtractorFrame(a), InExtractorFrame(b));
+        return lightglue_->Match(InExtractorFrame(a, offset_), InExtractorFrame(b, offset_));
       };
     } else if (matcher == "superglue") {
       SuperGlueOptions o;
       o.sinkhorn_iterations = s.Integer("matcher.sinkhorn_iterations", 50);
       o.match_threshold = static_cast<float>(s.Number("matcher.match_threshold", 0.2));
+      o.keypoint_offset = 0.0f;  // InExtractorFrame applies it
       superglue_ = std::make_unique<SuperGlue>(
           ReadCheckpoint(ResolveWeights("superglue-" + s.Text("matcher.weights", "outdoor"))), o);
       match_ = [this](const Features& a, const Features& b) {
-        return superglue_->Match(InExtractorFrame(a), InExtractorFrame(b));
+        return superglue_->Match(InExtractorFrame(a, offset_), InExtractorFrame(b, offset_));
       };
     } else {
       ThrowError("unknown matcher '" + matcher + "'");
@@ -188,6 +193,7 @@ class SparseLearnedMethod : public Method {
   std::string name_;
   MethodOptions options_;
   LearnedExtractor extractor_;
+  double offset_;  // keypoint shift for the glue matchers (see InExtractorFrame)
   NnMatcherOptions nn_;
   std::unique_ptr<LightGlue> lightglue_;
   std::unique_ptr<SuperGlue> superglue_;
@@ -199,7 +205,7 @@ class SparseLearnedMethod : public Method {
 // scale, hence the mapping back to the original, is unchanged).
 class LoftrMethod : public Method {
  public:
-  explicit LoftrMethod(const MethodOptions& options) : options_(options) {
+  LoftrMethod(const MethodOptions& options, const StateDict& weights) : options_(options) {
     const Settings s(options);
     LoftrOptions o;
     o.coarse_threshold = static_cast<float>(s.Number("matcher.coarse_threshold", 0.2));
@@ -207,7 +213,7 @@ class LoftrMethod : public Method {
     // NHWC convolutions: faster here, equal to the reference within 3e-3 px
     // rather than bit for bit (loftr_test.cc), hence off by default.
     o.channels_last = s.Integer("matcher.channels_last", 0) != 0;
-    loftr_ = std::make_unique<Loftr>(ReadCheckpoint(ResolveWeights("loftr-outdoor")), o);
+    loftr_ = std::make_unique<Loftr>(weights, o);
   }
 
   std::string name() const override { return "loftr"; }
@@ -254,12 +260,18 @@ class LoftrMethod : public Method {
 
 std::unique_ptr<Method> CreateLearnedMethod(const std::string& name,
                                             const MethodOptions& options) {
-  if (name == "loftr") return std::make_unique<LoftrMethod>(options);
+  if (name == "loftr") {
+    return std::make_unique<LoftrMethod>(options, ReadCheckpoint(ResolveWeights("loftr-outdoor")));
+  }
   const size_t plus = name.find('+');
   if (plus == std::string::npos) ThrowError("unknown learned method '" + name + "'");
   std::string matcher = name.substr(plus + 1);
   if (matcher == "lighterglue") matcher = "lightglue";
   return std::make_unique<SparseLearnedMethod>(name, name.substr(0, plus), matcher, options);
+}
+
+std::unique_ptr<Method> CreateLoftrMethod(const MethodOptions& options, const StateDict& weights) {
+  return std::make_unique<LoftrMethod>(options, weights);
 }
 
 }  // namespace internal

@@ -3,6 +3,7 @@
 #include <memory>
 #include <string>
 
+#include "citymatch/features/torch_fwd.h"
 #include "citymatch/matching/method.h"
 
 namespace citymatch {
@@ -16,6 +17,8 @@ std::unique_ptr<Method> CreateOracleMethod(const MethodOptions& options);
 // learned_methods.cc: every method with weights (superpoint+nn ... loftr);
 // Error from the weights manager when a file is missing.
 std::unique_ptr<Method> CreateLearnedMethod(const std::string& name, const MethodOptions& options);
+// The loftr method on given weights (tests use synthetic ones).
+std::unique_ptr<Method> CreateLoftrMethod(const MethodOptions& options, const StateDict& weights);
 
 }  // namespace internal
 }  // namespace citymatch
