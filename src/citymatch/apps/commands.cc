@@ -657,6 +657,10 @@ int RunCli(int argc, char** argv) {
   bench_match->add_option("--image0", bench_image0, "first image (default: a procedural facade)");
   bench_match->add_option("--image1", bench_image1, "second image (default: a procedural view)");
   AddSetOption(bench_match, &bench_sets);
+  bool bench_synthetic = false;
+  bench_match->add_flag("--synthetic-weights", bench_synthetic,
+                        "replace missing weight files by synthetic ones with the official shapes "
+                        "(timings only; the matches mean nothing)");
 
   // compare
   CLI::App* compare = app.add_subcommand(
@@ -749,6 +753,7 @@ int RunCli(int argc, char** argv) {
     return RunBenchExtract(bench_method, bench_size, bench_repeat, bench_image, bench_sets);
   }
   if (bench_match->parsed()) {
+    UseSyntheticWeightsWhenMissing(bench_synthetic);
     return RunBenchMatch(bench_method, bench_match_size, bench_keypoints, bench_match_repeat,
                          bench_image0, bench_image1, bench_sets);
   }

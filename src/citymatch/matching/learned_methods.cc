@@ -10,10 +10,13 @@
 // glue-factory.
 #include <opencv2/imgproc.hpp>
 
+#include <atomic>
 #include <cmath>
 #include <functional>
 
 #include "citymatch/core/error.h"
+#include "citymatch/core/log.h"
+#include "citymatch/features/synthetic_weights.h"
 #include "citymatch/core/timer.h"
 #include "citymatch/features/aliked.h"
 #include "citymatch/features/disk.h"
@@ -29,6 +32,40 @@
 #include "citymatch/nn/weights.h"
 
 namespace citymatch {
+namespace {
+
+std::atomic<bool> g_synthetic_when_missing{false};
+
+// The official parameter shapes of a weight-manifest entry, where known.
+ParameterShapes ShapesOf(const std::string& name) {
+  if (name == "superpoint") return SuperPoint::OfficialParameters();
+  if (name == "disk") return Disk::OfficialParameters();
+  if (name == "superglue-outdoor" || name == "superglue-indoor") {
+    return SuperGlue::OfficialParameters();
+  }
+  if (name == "superpoint-lightglue") return LightGlue::OfficialParameters("superpoint", 9);
+  if (name == "disk-lightglue") return LightGlue::OfficialParameters("disk", 9);
+  if (name == "aliked-lightglue") return LightGlue::OfficialParameters("aliked", 9);
+  if (name == "lighterglue") return LightGlue::OfficialParameters("xfeat", 6);
+  if (name == "loftr-outdoor") return Loftr::OfficialParameters();
+  ThrowError("no synthetic stand-in is known for the weights '" + name + "'");
+}
+
+// The weights of a manifest entry: the file, or (bench only, see
+// UseSyntheticWeightsWhenMissing) stand-ins with the official shapes.
+StateDict LoadWeights(const std::string& name) {
+  if (g_synthetic_when_missing && !WeightsPresent(name)) {
+    LogWarning(name + ": file missing; using synthetic weights with the official shapes "
+               "(for timing only: the matches mean nothing)");
+    return SyntheticStateDict(ShapesOf(name));
+  }
+  return ReadCheckpoint(ResolveWeights(name));
+}
+
+}  // namespace
+
+void UseSyntheticWeightsWhenMissing(bool on) { g_synthetic_when_missing = on; }
+
 namespace internal {
 namespace {
 
@@ -69,11 +106,11 @@ class LearnedExtractor {
     if (kind == "superpoint") {
       SuperPointOptions o;
       o.max_keypoints = options.max_keypoints;
-      superpoint_ = std::make_unique<SuperPoint>(ReadCheckpoint(ResolveWeights("superpoint")), o);
+      superpoint_ = std::make_unique<SuperPoint>(LoadWeights("superpoint"), o);
     } else if (kind == "disk") {
       DiskOptions o;
       o.max_keypoints = options.max_keypoints;
-      disk_ = std::make_unique<Disk>(ReadCheckpoint(ResolveWeights("disk")), o);
+      disk_ = std::make_unique<Disk>(LoadWeights("disk"), o);
     } else if (kind == "aliked") {
       AlikedOptions o;
       o.model_name = "aliked-n16";
@@ -82,11 +119,11 @@ class LearnedExtractor {
       // (threshold 0); LightGlue's own ALIKED wrapper (aliked+nn) keeps
       // scores above 0.2, at most max_keypoints.
       o.detection_threshold = glue_config ? 0.0f : 0.2f;
-      aliked_ = std::make_unique<Aliked>(ReadCheckpoint(ResolveWeights(o.model_name)), o);
+      aliked_ = std::make_unique<Aliked>(LoadWeights(o.model_name), o);
     } else if (kind == "xfeat") {
       XFeatOptions o;
       o.top_k = options.max_keypoints;
-      xfeat_ = std::make_unique<XFeat>(ReadCheckpoint(ResolveWeights("xfeat")), o);
+      xfeat_ = std::make_unique<XFeat>(LoadWeights("xfeat"), o);
     } else {
       ThrowError("unknown learned extractor '" + kind + "'");
     }
@@ -162,7 +199,7 @@ class SparseLearnedMethod : public Method {
       o.width_confidence = static_cast<float>(s.Number("matcher.width_confidence", -1));
       o.filter_threshold = static_cast<float>(s.Number("matcher.filter_threshold", 0.1));
       const std::string weights = extractor == "xfeat" ? "lighterglue" : extractor + "-lightglue";
-      lightglue_ = std::make_unique<LightGlue>(ReadCheckpoint(ResolveWeights(weights)), o);
+      lightglue_ = std::make_unique<LightGlue>(LoadWeights(weights), o);
       match_ = [this](const Features& a, const Features& b) {
         return lightglue_->Match(InExtractorFrame(a, offset_), InExtractorFrame(b, offset_));
       };
@@ -172,7 +209,7 @@ class SparseLearnedMethod : public Method {
       o.match_threshold = static_cast<float>(s.Number("matcher.match_threshold", 0.2));
       o.keypoint_offset = 0.0f;  // InExtractorFrame applies it
       superglue_ = std::make_unique<SuperGlue>(
-          ReadCheckpoint(ResolveWeights("superglue-" + s.Text("matcher.weights", "outdoor"))), o);
+          LoadWeights("superglue-" + s.Text("matcher.weights", "outdoor")), o);
       match_ = [this](const Features& a, const Features& b) {
         return superglue_->Match(InExtractorFrame(a, offset_), InExtractorFrame(b, offset_));
       };
@@ -261,7 +298,7 @@ class LoftrMethod : public Method {
 std::unique_ptr<Method> CreateLearnedMethod(const std::string& name,
                                             const MethodOptions& options) {
   if (name == "loftr") {
-    return std::make_unique<LoftrMethod>(options, ReadCheckpoint(ResolveWeights("loftr-outdoor")));
+    return std::make_unique<LoftrMethod>(options, LoadWeights("loftr-outdoor"));
   }
   const size_t plus = name.find('+');
   if (plus == std::string::npos) ThrowError("unknown learned method '" + name + "'");

@@ -98,6 +98,11 @@ struct MethodInfo {
 };
 
 using MethodSettings = std::map<std::string, std::string>;
+// For `bench match --synthetic-weights`: a weight file that is missing is
+// replaced by deterministic weights with the official shapes (a warning says
+// so). Timings only; never for results.
+void UseSyntheticWeightsWhenMissing(bool on);
+
 // The weight-manifest names a method loads (empty when it needs none);
 // `settings` can change them (superpoint+superglue matcher.weights=indoor).
 std::vector<std::string> MethodWeights(const std::string& method,
