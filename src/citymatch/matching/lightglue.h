@@ -16,8 +16,10 @@ struct LightGlueOptions {
   // (LighterGlue: 64-d input, 96 wide, 1 head).
   std::string features = "superpoint";
   int n_layers = 0;               // 0: every layer the checkpoint holds
-  float depth_confidence = -1.0f; // > 0 enables early stopping (reference: 0.95)
-  float width_confidence = -1.0f; // > 0 enables point pruning (reference: 0.99)
+  // double, as the reference's Python floats: 1 - width_confidence is formed
+  // in double and rounded to float once, like the reference's comparison.
+  double depth_confidence = -1.0;  // > 0 enables early stopping (reference: 0.95)
+  double width_confidence = -1.0;  // > 0 enables point pruning (reference: 0.99)
   float filter_threshold = 0.1f;  // on the match probability, strict '>'
 };
 
