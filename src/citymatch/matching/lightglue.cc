@@ -38,6 +38,9 @@ struct Linear {
   torch::Tensor bias;
 
   torch::Tensor operator()(const torch::Tensor& x) const { return at::addmm(bias, x, weight_t); }
+  torch::Tensor Out(torch::Tensor out, const torch::Tensor& x) const {
+    return at::addmm_out(out, bias, x, weight_t);
+  }
 };
 
 struct Ffn {
@@ -154,6 +157,48 @@ void AppendToken(ParameterShapes& s, int i, int64_t d) {
   AppendLinear(s, "token_confidence." + std::to_string(i) + ".token.0", d, 1);
 }
 
+// Scratch memory of Match. Every intermediate of the layers is written into
+// these buffers (out= variants, in-place updates) instead of fresh tensors:
+// fresh multi-megabyte allocations are first touched page by page, and on the
+// machines this runs on that costs more than the arithmetic (a fresh 64 MB
+// softmax output took 12x as long as one into a reused buffer). The buffers are
+// kept per thread between calls, so Match stays thread-safe.
+enum Slot {
+  kQkv, kSwap, kRot, kCtx0, kCtx1, kCtxT0, kCtxT1, kMsg0, kMsg1,
+  kCat, kHidden, kFfnOut, kY0, kY1, kNumSlots
+};
+
+struct Workspace {
+  torch::Tensor big[2];  // attention matrices (heads x N0 x N1)
+  torch::Tensor slot[kNumSlots];
+
+  static torch::Tensor Take(torch::Tensor& buf, at::IntArrayRef shape) {
+    int64_t need = 1;
+    for (int64_t s : shape) need *= s;
+    if (!buf.defined() || buf.numel() < need) {
+      buf = torch::Tensor();  // release before growing
+      buf = torch::empty({std::max<int64_t>(need, 1)}, torch::kFloat32);
+    }
+    return buf.narrow(0, 0, need).view(shape);
+  }
+  torch::Tensor Big(int i, at::IntArrayRef shape) { return Take(big[i], shape); }
+  torch::Tensor Small(Slot i, at::IntArrayRef shape) { return Take(slot[i], shape); }
+  int64_t bytes() const {
+    int64_t n = 0;
+    for (const auto& t : big) n += t.defined() ? t.numel() : 0;
+    for (const auto& t : slot) n += t.defined() ? t.numel() : 0;
+    return 4 * n;
+  }
+};
+
+// Beyond this the buffers are released after the call (very large inputs).
+constexpr int64_t kRetainBytes = int64_t(1) << 30;
+
+Workspace& ThreadWorkspace() {
+  thread_local Workspace ws;
+  return ws;
+}
+
 }  // namespace
 
 struct LightGlue::Net {
@@ -173,11 +218,9 @@ struct LightGlue::Net {
   float depth_threshold = 0.0f;
 
   Encoding Encode(const torch::Tensor& kpts) const;
-  torch::Tensor RunFfn(const Ffn& f, const torch::Tensor& x, const torch::Tensor& m) const;
-  torch::Tensor SelfBlock(const Layer& l, const torch::Tensor& x, const Encoding& e,
-                          torch::Tensor& buf_sim, torch::Tensor& buf_attn) const;
-  void CrossBlock(const Layer& l, torch::Tensor& x0, torch::Tensor& x1, torch::Tensor& buf_sim,
-                  torch::Tensor& buf_a, torch::Tensor& buf_b) const;
+  void RunFfn(const Ffn& f, torch::Tensor& x, const torch::Tensor& m, Workspace& ws) const;
+  void SelfBlock(const Layer& l, torch::Tensor& x, const Encoding& e, Workspace& ws) const;
+  void CrossBlock(const Layer& l, torch::Tensor& x0, torch::Tensor& x1, Workspace& ws) const;
 };
 
 ParameterShapes LightGlue::OfficialParameters(const std::string& features, int n_layers) {
@@ -331,75 +374,85 @@ Encoding LightGlue::Net::Encode(const torch::Tensor& kpts) const {
   return e;
 }
 
-namespace {
-
-// t (N, G, head_dim) with pairs along the last dimension -> t * cos + rotate_half(t) * sin.
-torch::Tensor Rotate(const torch::Tensor& t, const Encoding& e) {
-  const int64_t n = t.size(0), g = t.size(1), hd = t.size(2);
-  const torch::Tensor swapped = t.view({n, g, hd / 2, 2}).flip(3).view({n, g, hd});
-  return t * e.cos.unsqueeze(1) + swapped * e.sin.unsqueeze(1);
+void LightGlue::Net::RunFfn(const Ffn& f, torch::Tensor& x, const torch::Tensor& m,
+                            Workspace& ws) const {
+  const int64_t n = x.size(0), d = x.size(1);
+  torch::Tensor cat = ws.Small(kCat, {n, 2 * d});
+  at::cat_out(cat, {x, m}, 1);
+  torch::Tensor h = f.l0.Out(ws.Small(kHidden, {n, 2 * d}), cat);
+  torch::Tensor mean = torch::empty({0}), rstd = torch::empty({0});
+  at::native_layer_norm_out(cat, mean, rstd, h, {2 * d}, f.ln_weight, f.ln_bias, 1e-5);
+  at::gelu_(cat);
+  x.add_(f.l3.Out(ws.Small(kFfnOut, {n, d}), cat));
 }
 
-// An (a, b, c) tensor at the start of a flat buffer that is reused across
-// layers (the attention matrices are the big allocations), grown when too small.
-torch::Tensor Block(torch::Tensor& buf, int64_t a, int64_t b, int64_t c) {
-  const int64_t need = a * b * c;
-  if (!buf.defined() || buf.numel() < need) buf = torch::empty({need}, torch::kFloat32);
-  return buf.narrow(0, 0, need).view({a, b, c});
-}
-
-}  // namespace
-
-torch::Tensor LightGlue::Net::RunFfn(const Ffn& f, const torch::Tensor& x,
-                                     const torch::Tensor& m) const {
-  torch::Tensor h = f.l0(torch::cat({x, m}, 1));
-  h = at::layer_norm(h, {h.size(1)}, f.ln_weight, f.ln_bias, 1e-5);
-  h = at::gelu(h);
-  return x + f.l3(h);
-}
-
-torch::Tensor LightGlue::Net::SelfBlock(const Layer& l, const torch::Tensor& x,
-                                        const Encoding& e, torch::Tensor& buf_sim,
-                                        torch::Tensor& buf_attn) const {
+void LightGlue::Net::SelfBlock(const Layer& l, torch::Tensor& x, const Encoding& e,
+                               Workspace& ws) const {
   const int64_t n = x.size(0), d = config.dim, heads = config.heads, hd = d / heads;
-  const torch::Tensor qkv = l.qkv(x);  // (N, 3d): [q | k | v]
-  const torch::Tensor qk = Rotate(qkv.narrow(1, 0, 2 * d).view({n, 2 * heads, hd}), e);
-  const torch::Tensor q = qk.narrow(1, 0, heads).transpose(0, 1);      // (H, N, hd)
-  const torch::Tensor k = qk.narrow(1, heads, heads).transpose(0, 1);  // (H, N, hd)
+  const torch::Tensor qkv = l.qkv.Out(ws.Small(kQkv, {n, 3 * d}), x);  // [q | k | v]
+  // Rotary encoding of q and k: t * cos + rotate_half(t) * sin, with the pair
+  // swap as two strided copies and the sign in the sin factor (both exact).
+  const torch::Tensor qk = qkv.narrow(1, 0, 2 * d).view({n, 2 * heads, hd / 2, 2});
+  torch::Tensor sw = ws.Small(kSwap, {n, 2 * heads, hd / 2, 2});
+  sw.select(3, 0).copy_(qk.select(3, 1));
+  sw.select(3, 1).copy_(qk.select(3, 0));
+  torch::Tensor rot = ws.Small(kRot, {n, 2 * heads, hd});
+  at::mul_out(rot, qk.view({n, 2 * heads, hd}), e.cos.unsqueeze(1));
+  sw = sw.view({n, 2 * heads, hd});
+  sw.mul_(e.sin.unsqueeze(1));
+  rot.add_(sw);
+  const torch::Tensor q = rot.narrow(1, 0, heads).transpose(0, 1);      // (H, N, hd)
+  const torch::Tensor k = rot.narrow(1, heads, heads).transpose(0, 1);  // (H, N, hd)
   const torch::Tensor v = qkv.narrow(1, 2 * d, d).view({n, heads, hd}).transpose(0, 1);
-  torch::Tensor sim = Block(buf_sim, heads, n, n);
+  torch::Tensor sim = ws.Big(0, {heads, n, n});
   at::bmm_out(sim, q, k.transpose(1, 2));
   sim.mul_(self_scale);
-  torch::Tensor attn = Block(buf_attn, heads, n, n);
+  torch::Tensor attn = ws.Big(1, {heads, n, n});
   at::_softmax_out(attn, sim, 2, false);
-  const torch::Tensor context = at::bmm(attn, v).transpose(0, 1).reshape({n, d});
-  return RunFfn(l.self_ffn, x, l.self_out(context));
+  torch::Tensor ctx = ws.Small(kCtx0, {heads, n, hd});
+  at::bmm_out(ctx, attn, v);
+  torch::Tensor ctx_t = ws.Small(kCtxT0, {n, heads, hd});
+  ctx_t.copy_(ctx.transpose(0, 1));
+  const torch::Tensor msg = l.self_out.Out(ws.Small(kMsg0, {n, d}), ctx_t.view({n, d}));
+  RunFfn(l.self_ffn, x, msg, ws);
 }
 
 void LightGlue::Net::CrossBlock(const Layer& l, torch::Tensor& x0, torch::Tensor& x1,
-                                torch::Tensor& buf_sim, torch::Tensor& buf_a,
-                                torch::Tensor& buf_b) const {
+                                Workspace& ws) const {
   const int64_t n0 = x0.size(0), n1 = x1.size(0), d = config.dim, heads = config.heads;
   const int64_t hd = d / heads;
-  torch::Tensor y0 = l.qk_v(x0), y1 = l.qk_v(x1);  // (N, 2d): [qk | v]
-  torch::Tensor qk0 = y0.narrow(1, 0, d), qk1 = y1.narrow(1, 0, d);
-  qk0.mul_(cross_scale);
-  qk1.mul_(cross_scale);
+  const torch::Tensor y0 = l.qk_v.Out(ws.Small(kY0, {n0, 2 * d}), x0);  // [qk | v]
+  const torch::Tensor y1 = l.qk_v.Out(ws.Small(kY1, {n1, 2 * d}), x1);
   auto heads_first = [&](const torch::Tensor& t) {
     return t.view({t.size(0), heads, hd}).transpose(0, 1);
   };
+  torch::Tensor qk0 = y0.narrow(1, 0, d), qk1 = y1.narrow(1, 0, d);
+  qk0.mul_(cross_scale);
+  qk1.mul_(cross_scale);
+  const torch::Tensor q0 = heads_first(qk0), q1 = heads_first(qk1);
   const torch::Tensor v0 = heads_first(y0.narrow(1, d, d)), v1 = heads_first(y1.narrow(1, d, d));
-  torch::Tensor sim = Block(buf_sim, heads, n0, n1);
-  at::bmm_out(sim, heads_first(qk0), heads_first(qk1).transpose(1, 2));
-  torch::Tensor a01 = Block(buf_a, heads, n0, n1), a10 = Block(buf_b, heads, n0, n1);
-  at::_softmax_out(a01, sim, 2, false);
-  at::_softmax_out(a10, sim, 1, false);  // column-normalised, read transposed
-  const torch::Tensor m0 = at::bmm(a01, v1).transpose(0, 1).reshape({n0, d});
-  const torch::Tensor m1 = at::bmm(a10.transpose(1, 2), v0).transpose(0, 1).reshape({n1, d});
-  torch::Tensor out0 = RunFfn(l.cross_ffn, x0, l.cross_out(m0));
-  torch::Tensor out1 = RunFfn(l.cross_ffn, x1, l.cross_out(m1));
-  x0 = std::move(out0);
-  x1 = std::move(out1);
+  // Image 0 -> 1: softmax over the rows of the similarity.
+  torch::Tensor sim = ws.Big(0, {heads, n0, n1});
+  at::bmm_out(sim, q0, q1.transpose(1, 2));
+  torch::Tensor attn = ws.Big(1, {heads, n0, n1});
+  at::_softmax_out(attn, sim, 2, false);
+  torch::Tensor ctx0 = ws.Small(kCtx0, {heads, n0, hd});
+  at::bmm_out(ctx0, attn, v1);
+  // Image 1 -> 0: the transposed similarity is recomputed (a product is faster
+  // than a transposing copy or a softmax over the strided dimension).
+  torch::Tensor sim_t = ws.Big(0, {heads, n1, n0});
+  at::bmm_out(sim_t, q1, q0.transpose(1, 2));
+  torch::Tensor attn_t = ws.Big(1, {heads, n1, n0});
+  at::_softmax_out(attn_t, sim_t, 2, false);
+  torch::Tensor ctx1 = ws.Small(kCtx1, {heads, n1, hd});
+  at::bmm_out(ctx1, attn_t, v0);
+  torch::Tensor ct0 = ws.Small(kCtxT0, {n0, heads, hd}), ct1 = ws.Small(kCtxT1, {n1, heads, hd});
+  ct0.copy_(ctx0.transpose(0, 1));
+  ct1.copy_(ctx1.transpose(0, 1));
+  const torch::Tensor m0 = l.cross_out.Out(ws.Small(kMsg0, {n0, d}), ct0.view({n0, d}));
+  const torch::Tensor m1 = l.cross_out.Out(ws.Small(kMsg1, {n1, d}), ct1.view({n1, d}));
+  RunFfn(l.cross_ffn, x0, m0, ws);
+  RunFfn(l.cross_ffn, x1, m1, ws);
 }
 
 namespace {
@@ -486,14 +539,20 @@ Matches LightGlue::Match(const Features& f0, const Features& f1) const {
     ind0 = torch::arange(m, torch::kInt64);
     ind1 = torch::arange(n, torch::kInt64);
   }
-  torch::Tensor buf_sim, buf_a, buf_b;
+  Workspace& ws = ThreadWorkspace();
+  struct Release {
+    Workspace& ws;
+    ~Release() {
+      if (ws.bytes() > kRetainBytes) ws = Workspace();
+    }
+  } release{ws};
   int i = 0;
   for (; i < net.n_layers; ++i) {
     if (x0.size(0) == 0 || x1.size(0) == 0) break;
     const Layer& l = net.layers[i];
-    x0 = net.SelfBlock(l, x0, e0, buf_sim, buf_a);
-    x1 = net.SelfBlock(l, x1, e1, buf_sim, buf_a);
-    net.CrossBlock(l, x0, x1, buf_sim, buf_a, buf_b);
+    net.SelfBlock(l, x0, e0, ws);
+    net.SelfBlock(l, x1, e1, ws);
+    net.CrossBlock(l, x0, x1, ws);
     if (i == net.n_layers - 1) continue;
     const float th = net.confidence_threshold[i];
     torch::Tensor token0, token1;
@@ -527,15 +586,21 @@ Matches LightGlue::Match(const Features& f0, const Features& f1) const {
   if (x0.size(0) == 0 || x1.size(0) == 0) return {};
 
   // Log assignment of the last layer run, without the dustbins (the filter
-  // ignores them).
+  // ignores them): log_softmax both ways + log-sigmoid matchabilities, summed
+  // in the reference's order.
+  const int64_t r0 = x0.size(0), r1 = x1.size(0);
   const Assignment& a = net.assignment[i];
   const torch::Tensor md0 = a.final_proj(x0).div_(net.assign_divisor);
   const torch::Tensor md1 = a.final_proj(x1).div_(net.assign_divisor);
-  const torch::Tensor sim = at::mm(md0, md1.t());
-  const torch::Tensor certainty =
-      at::log_sigmoid(a.matchability(x0)) + at::log_sigmoid(a.matchability(x1)).t();
-  torch::Tensor scores = at::log_softmax(sim, 1);
-  scores.add_(at::log_softmax(sim, 0)).add_(certainty);
+  torch::Tensor sim = ws.Big(0, {r0, r1});
+  at::mm_out(sim, md0, md1.t());
+  torch::Tensor scores = ws.Big(1, {r0, r1});
+  at::_log_softmax_out(scores, sim, 1, false);
+  torch::Tensor cols = ws.Small(kCat, {r0, r1});
+  at::_log_softmax_out(cols, sim, 0, false);
+  scores.add_(cols);
+  at::add_out(sim, at::log_sigmoid(a.matchability(x0)), at::log_sigmoid(a.matchability(x1)).t());
+  scores.add_(sim);
 
   const auto [max0, arg0] = scores.max(1);
   const torch::Tensor arg1 = std::get<1>(scores.max(0));

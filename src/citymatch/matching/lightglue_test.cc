@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 #include <torch/torch.h>
+#include <torch/csrc/autograd/profiler_legacy.h>
 
 #include <algorithm>
 #include <chrono>
@@ -110,12 +111,29 @@ StateDict SyntheticWeights(const std::string& features) {
   return SyntheticStateDict(LightGlue::OfficialParameters(features, 9));
 }
 
+double Now() {
+  return std::chrono::duration<double, std::milli>(
+             std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
 void SyntheticParity(const std::string& features, int w, int h) {
-  const LightGlue lg(SyntheticWeights(features), {features});
+  double t0 = Now();
+  const StateDict sw = SyntheticWeights(features);
+  double t1 = Now();
+  const LightGlue lg(sw, {features});
+  double t2 = Now();
   EXPECT_EQ(lg.num_layers(), 9);
   const int dim = features == "superpoint" ? 256 : 128;
   const auto [f0, f1] = SyntheticPair(dim, w, h);
-  ExpectParity(lg.Match(f0, f1), Fixture(features), features + " (synthetic)");
+  double t3 = Now();
+  Matches m = lg.Match(f0, f1);
+  double t4 = Now();
+  if (std::getenv("LG_PROFILE")) {
+    torch::autograd::profiler::RecordProfile guard("/tmp/lg_trace.json");
+    m = lg.Match(f0, f1);
+  }
+  std::printf("TIMES weights %.0f ctor %.0f pair %.0f match %.0f\n", t1 - t0, t2 - t1, t3 - t2, t4 - t3);
+  ExpectParity(m, Fixture(features), features + " (synthetic)");
 }
 
 std::string ErrorOf(const std::function<void()>& fn) {
@@ -328,6 +346,12 @@ TEST(LightGlue, DISABLED_Timing2048) {
     return t[t.size() / 2];
   };
   const LightGlue sp(SyntheticWeights("superpoint"));
+  if (std::getenv("LG_PROFILE")) {
+    const Features a = inputs(256, 1), b = inputs(256, 2);
+    torch::autograd::profiler::RecordProfile guard("/tmp/lg_trace2.json");
+    sp.Match(a, b);
+    return;
+  }
   std::printf("[timing] superpoint+lightglue 2048x2048: %.1f ms/pair (median of 5, %d threads)\n",
               time_ms(sp, inputs(256, 1), inputs(256, 2)), at::get_num_threads());
   if (std::ifstream(kL3Weights).good()) {
@@ -338,4 +362,32 @@ TEST(LightGlue, DISABLED_Timing2048) {
 }
 
 }  // namespace
+}  // namespace citymatch
+namespace citymatch {
+TEST(LightGlue, DISABLED_Micro) {
+  c10::InferenceMode g;
+  torch::Tensor a = torch::randn({2048, 512}), b = torch::randn({2048, 512});
+  torch::Tensor bias = torch::randn({512}), w = torch::randn({512, 512});
+  auto bench = [&](const char* name, const std::function<torch::Tensor()>& f) {
+    f();
+    const auto t0 = std::chrono::steady_clock::now();
+    for (int i = 0; i < 20; ++i) f();
+    std::printf("%s %.3f ms\n", name,
+                std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count() / 20);
+  };
+  bench("add", [&] { return a + b; });
+  bench("gelu", [&] { return at::gelu(a); });
+  bench("addmm", [&] { return at::addmm(bias, a, w.t()); });
+  bench("mm", [&] { return at::mm(a, w.t()); });
+  torch::Tensor s = torch::randn({4, 2048, 2048});
+  bench("softmax", [&] { return at::_softmax(s, 2, false); });
+  bench("softmax1", [&] { return at::_softmax(s, 1, false); });
+  torch::Tensor o = torch::empty_like(s), o2 = torch::empty_like(s);
+  bench("softmax_out", [&] { return at::_softmax_out(o, s, 2, false); });
+  bench("softmax1_out", [&] { return at::_softmax_out(o, s, 1, false); });
+  bench("tcopy", [&] { return o2.view({4, 2048, 2048}).copy_(s.transpose(1, 2)); });
+  torch::Tensor v = torch::randn({4, 2048, 64}), r = torch::empty({4, 2048, 64});
+  bench("bmm", [&] { return at::bmm_out(r, s, v); });
+  bench("bmmT", [&] { return at::bmm_out(r, s.transpose(1, 2), v); });
+}
 }  // namespace citymatch
