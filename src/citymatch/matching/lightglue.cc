@@ -380,8 +380,13 @@ void LightGlue::Net::RunFfn(const Ffn& f, torch::Tensor& x, const torch::Tensor&
   torch::Tensor cat = ws.Small(kCat, {n, 2 * d});
   at::cat_out(cat, {x, m}, 1);
   torch::Tensor h = f.l0.Out(ws.Small(kHidden, {n, 2 * d}), cat);
-  torch::Tensor mean = torch::empty({0}), rstd = torch::empty({0});
-  at::native_layer_norm_out(cat, mean, rstd, h, {2 * d}, f.ln_weight, f.ln_bias, 1e-5);
+  // LayerNorm (eps 1e-5) as its CPU kernel evaluates it, (x * rstd - mean *
+  // rstd) * w + b, written into the free buffer: the ATen out= variant
+  // allocates a fresh output and copies.
+  const auto [var, mean] = at::var_mean(h, {1}, /*unbiased=*/false, /*keepdim=*/true);
+  const torch::Tensor rstd = var.clamp_min(0).add_(1e-5).rsqrt_();
+  const torch::Tensor shift = (mean * rstd).neg_();
+  at::mul_out(cat, h, rstd).add_(shift).mul_(f.ln_weight).add_(f.ln_bias);
   at::gelu_(cat);
   x.add_(f.l3.Out(ws.Small(kFfnOut, {n, d}), cat));
 }

@@ -346,8 +346,10 @@ TEST(LightGlue, DISABLED_Timing2048) {
     return t[t.size() / 2];
   };
   const LightGlue sp(SyntheticWeights("superpoint"));
+  if (std::getenv("LG_FTZ")) at::globalContext().setFlushDenormal(true);
   if (std::getenv("LG_PROFILE")) {
     const Features a = inputs(256, 1), b = inputs(256, 2);
+    sp.Match(a, b);
     torch::autograd::profiler::RecordProfile guard("/tmp/lg_trace2.json");
     sp.Match(a, b);
     return;
@@ -375,6 +377,13 @@ TEST(LightGlue, DISABLED_Micro) {
     std::printf("%s %.3f ms\n", name,
                 std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count() / 20);
   };
+  torch::Tensor lw = torch::rand({512}), lb = torch::rand({512}), lo = torch::empty_like(a);
+  bench("ln", [&] { return at::layer_norm(a, {512}, lw, lb, 1e-5); });
+  bench("ln_out", [&] {
+    torch::Tensor mean = torch::empty({0}), rstd = torch::empty({0});
+    at::native_layer_norm_out(lo, mean, rstd, a, {512}, lw, lb, 1e-5);
+    return lo;
+  });
   bench("add", [&] { return a + b; });
   bench("gelu", [&] { return at::gelu(a); });
   bench("addmm", [&] { return at::addmm(bias, a, w.t()); });
