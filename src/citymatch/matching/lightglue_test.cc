@@ -4,7 +4,6 @@
 
 #include <gtest/gtest.h>
 #include <torch/torch.h>
-#include <torch/csrc/autograd/profiler_legacy.h>
 
 #include <algorithm>
 #include <chrono>
@@ -13,6 +12,7 @@
 #include <cstring>
 #include <fstream>
 #include <functional>
+#include <map>
 #include <nlohmann/json.hpp>
 
 #include "citymatch/core/error.h"
@@ -107,33 +107,24 @@ void ExpectParity(const Matches& got, const StateDict& ref, const std::string& w
               static_cast<long long>(n), max_diff);
 }
 
+// Generated once per feature type (the formula runs in double per element);
+// callers get a copy of the map and must not write into the shared tensors.
 StateDict SyntheticWeights(const std::string& features) {
-  return SyntheticStateDict(LightGlue::OfficialParameters(features, 9));
-}
-
-double Now() {
-  return std::chrono::duration<double, std::milli>(
-             std::chrono::steady_clock::now().time_since_epoch()).count();
+  static std::map<std::string, StateDict> cache;
+  auto it = cache.find(features);
+  if (it == cache.end()) {
+    it = cache.emplace(features, SyntheticStateDict(LightGlue::OfficialParameters(features, 9)))
+             .first;
+  }
+  return it->second;
 }
 
 void SyntheticParity(const std::string& features, int w, int h) {
-  double t0 = Now();
-  const StateDict sw = SyntheticWeights(features);
-  double t1 = Now();
-  const LightGlue lg(sw, {features});
-  double t2 = Now();
+  const LightGlue lg(SyntheticWeights(features), {features});
   EXPECT_EQ(lg.num_layers(), 9);
   const int dim = features == "superpoint" ? 256 : 128;
   const auto [f0, f1] = SyntheticPair(dim, w, h);
-  double t3 = Now();
-  Matches m = lg.Match(f0, f1);
-  double t4 = Now();
-  if (std::getenv("LG_PROFILE")) {
-    torch::autograd::profiler::RecordProfile guard("/tmp/lg_trace.json");
-    m = lg.Match(f0, f1);
-  }
-  std::printf("TIMES weights %.0f ctor %.0f pair %.0f match %.0f\n", t1 - t0, t2 - t1, t3 - t2, t4 - t3);
-  ExpectParity(m, Fixture(features), features + " (synthetic)");
+  ExpectParity(lg.Match(f0, f1), Fixture(features), features + " (synthetic)");
 }
 
 std::string ErrorOf(const std::function<void()>& fn) {
@@ -177,11 +168,11 @@ TEST(LightGlue, AdaptiveDepthAndWidthParity) {
     for (int i = 0; i < layers; ++i) {
       std::string key = pattern;
       key.replace(key.find("{i}"), 3, std::to_string(i));
-      w.at(key).fill_(value.get<double>());
+      w[key] = torch::full_like(w.at(key), value.get<double>());
     }
   }
-  w.at(meta["adaptive_stop_bias"][0].get<std::string>())
-      .fill_(meta["adaptive_stop_bias"][1].get<double>());
+  const std::string stop_key = meta["adaptive_stop_bias"][0].get<std::string>();
+  w[stop_key] = torch::full_like(w.at(stop_key), meta["adaptive_stop_bias"][1].get<double>());
   LightGlueOptions o;
   o.depth_confidence = 0.95;
   o.width_confidence = 0.99;
@@ -191,9 +182,10 @@ TEST(LightGlue, AdaptiveDepthAndWidthParity) {
   EXPECT_LT(ref.at("stop").item<int64_t>(), 9) << "the fixture should stop early";
   EXPECT_GT((ref.at("prune0") < ref.at("stop")).sum().item<int64_t>(), 0)
       << "the fixture should prune";
-  ExpectParity(lg.Match(f0, f1), ref, "superpoint adaptive");
+  const Matches got = lg.Match(f0, f1);
+  ExpectParity(got, ref, "superpoint adaptive");
   // The same weights without adaptivity give a different (full-depth) answer.
-  EXPECT_NE(LightGlue(w).Match(f0, f1).size(), lg.Match(f0, f1).size());
+  EXPECT_NE(LightGlue(w).Match(f0, f1).size(), got.size());
 }
 
 Features FeaturesFrom(const StateDict& fx, const std::string& side) {
@@ -257,8 +249,10 @@ TEST(LightGlue, PrefixAndLegacyNames) {
   renamed["extractor.model.conv.weight"] = torch::zeros({3});
   renamed["matcher.confidence_thresholds"] = torch::zeros({9});
   const auto [f0, f1] = SyntheticPair(128, 640, 480);
-  const Matches a = LightGlue(w, {"disk"}).Match(f0, f1);
-  const Matches b = LightGlue(renamed, {"disk"}).Match(f0, f1);
+  // Two layers (n_layers = 2 takes the first two and log_assignment.1) keep it quick.
+  const Matches a = LightGlue(w, {"disk", 2}).Match(f0, f1);
+  const Matches b = LightGlue(renamed, {"disk", 2}).Match(f0, f1);
+  ASSERT_GT(a.size(), 10u);
   ASSERT_EQ(a.size(), b.size());
   for (size_t k = 0; k < a.size(); ++k) {
     EXPECT_EQ(a[k].i0, b[k].i0);
@@ -288,7 +282,8 @@ TEST(LightGlue, WeightErrors) {
 }
 
 TEST(LightGlue, EmptyFeaturesAndDescriptorErrors) {
-  const LightGlue lg(SyntheticWeights("disk"), {"disk"});
+  const LightGlue lg(SyntheticWeights("disk"), {"disk", 1});
+  EXPECT_EQ(lg.num_layers(), 1);
   auto [f0, f1] = SyntheticPair(128, 640, 480);
   Features empty;
   empty.image_width = 640;
@@ -346,14 +341,6 @@ TEST(LightGlue, DISABLED_Timing2048) {
     return t[t.size() / 2];
   };
   const LightGlue sp(SyntheticWeights("superpoint"));
-  if (std::getenv("LG_FTZ")) at::globalContext().setFlushDenormal(true);
-  if (std::getenv("LG_PROFILE")) {
-    const Features a = inputs(256, 1), b = inputs(256, 2);
-    sp.Match(a, b);
-    torch::autograd::profiler::RecordProfile guard("/tmp/lg_trace2.json");
-    sp.Match(a, b);
-    return;
-  }
   std::printf("[timing] superpoint+lightglue 2048x2048: %.1f ms/pair (median of 5, %d threads)\n",
               time_ms(sp, inputs(256, 1), inputs(256, 2)), at::get_num_threads());
   if (std::ifstream(kL3Weights).good()) {
@@ -364,39 +351,4 @@ TEST(LightGlue, DISABLED_Timing2048) {
 }
 
 }  // namespace
-}  // namespace citymatch
-namespace citymatch {
-TEST(LightGlue, DISABLED_Micro) {
-  c10::InferenceMode g;
-  torch::Tensor a = torch::randn({2048, 512}), b = torch::randn({2048, 512});
-  torch::Tensor bias = torch::randn({512}), w = torch::randn({512, 512});
-  auto bench = [&](const char* name, const std::function<torch::Tensor()>& f) {
-    f();
-    const auto t0 = std::chrono::steady_clock::now();
-    for (int i = 0; i < 20; ++i) f();
-    std::printf("%s %.3f ms\n", name,
-                std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count() / 20);
-  };
-  torch::Tensor lw = torch::rand({512}), lb = torch::rand({512}), lo = torch::empty_like(a);
-  bench("ln", [&] { return at::layer_norm(a, {512}, lw, lb, 1e-5); });
-  bench("ln_out", [&] {
-    torch::Tensor mean = torch::empty({0}), rstd = torch::empty({0});
-    at::native_layer_norm_out(lo, mean, rstd, a, {512}, lw, lb, 1e-5);
-    return lo;
-  });
-  bench("add", [&] { return a + b; });
-  bench("gelu", [&] { return at::gelu(a); });
-  bench("addmm", [&] { return at::addmm(bias, a, w.t()); });
-  bench("mm", [&] { return at::mm(a, w.t()); });
-  torch::Tensor s = torch::randn({4, 2048, 2048});
-  bench("softmax", [&] { return at::_softmax(s, 2, false); });
-  bench("softmax1", [&] { return at::_softmax(s, 1, false); });
-  torch::Tensor o = torch::empty_like(s), o2 = torch::empty_like(s);
-  bench("softmax_out", [&] { return at::_softmax_out(o, s, 2, false); });
-  bench("softmax1_out", [&] { return at::_softmax_out(o, s, 1, false); });
-  bench("tcopy", [&] { return o2.view({4, 2048, 2048}).copy_(s.transpose(1, 2)); });
-  torch::Tensor v = torch::randn({4, 2048, 64}), r = torch::empty({4, 2048, 64});
-  bench("bmm", [&] { return at::bmm_out(r, s, v); });
-  bench("bmmT", [&] { return at::bmm_out(r, s.transpose(1, 2), v); });
-}
 }  // namespace citymatch
