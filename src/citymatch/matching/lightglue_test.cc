@@ -13,6 +13,7 @@
 #include <fstream>
 #include <functional>
 #include <map>
+#include <thread>
 #include <nlohmann/json.hpp>
 
 #include "citymatch/core/error.h"
@@ -308,6 +309,24 @@ TEST(LightGlue, EmptyFeaturesAndDescriptorErrors) {
   Features rows = f1;
   rows.keypoints.pop_back();
   EXPECT_THROW(lg.Match(f0, rows), Error);
+}
+
+TEST(LightGlue, ConcurrentMatchesAgree) {
+  const LightGlue lg(SyntheticWeights("aliked"), {"aliked", 2});
+  const auto [f0, f1] = SyntheticPair(128, 480, 640);
+  const Matches serial = lg.Match(f0, f1);
+  Matches other[2];
+  std::thread t0([&] { other[0] = lg.Match(f0, f1); });
+  std::thread t1([&] { other[1] = lg.Match(f1, f0); });
+  t0.join();
+  t1.join();
+  ASSERT_EQ(other[0].size(), serial.size());
+  for (size_t k = 0; k < serial.size(); ++k) {
+    EXPECT_EQ(other[0][k].i0, serial[k].i0);
+    EXPECT_EQ(other[0][k].i1, serial[k].i1);
+    EXPECT_EQ(other[0][k].score, serial[k].score);
+  }
+  EXPECT_GT(other[1].size(), 10u);
 }
 
 // Timing on the reference's size (2048 keypoints per image, 1600 x 1200),
