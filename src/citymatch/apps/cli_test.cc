@@ -8,6 +8,8 @@
 #include <fstream>
 #include <string>
 
+#include <nlohmann/json.hpp>
+
 #include "citymatch/core/file_util.h"
 
 namespace citymatch {
@@ -153,6 +155,36 @@ TEST(Cli, CompareMissingSummaryNamesTheFile) {
   const RunResult r = RunCitymatch("compare " + dir);
   EXPECT_NE(r.exit_code, 0);
   EXPECT_NE(r.output.find(dir), std::string::npos) << r.output;
+}
+
+}  // namespace
+}  // namespace citymatch
+
+namespace citymatch {
+namespace {
+
+// The check: xfeat+lighterglue runs on the real car pairs with the
+// reconstructed weights of the shared folder, and the summary says so.
+TEST(Cli, EvalTumXFeatLighterGlueMarksReconstructedWeights) {
+  for (const char* f : {"xfeat.pt", "lighterglue_L3.pt"}) {
+    if (!fs::exists(kShared + "/weights/" + f)) {
+      GTEST_SKIP() << kShared << "/weights/" << f << " is absent";
+    }
+  }
+  const std::string out = TempDir("tum_xfeat_lg");
+  const RunResult r = RunCitymatch("--weights-dir " + kShared + "/weights eval tum --data " +
+                                   kShared + "/data/tum_facade --pairs pairs_offline.txt " +
+                                   "--method xfeat+lighterglue --max-pairs 2 --cache-dir '' --out " +
+                                   out);
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const nlohmann::json s = nlohmann::json::parse(ReadFile(out + "/summary.json"));
+  EXPECT_EQ(s["method"], "xfeat+lighterglue");
+  EXPECT_EQ(s["num_pairs"], 2);
+  EXPECT_TRUE(s["reconstructed_weights"].get<bool>());
+  ASSERT_EQ(s["weights"].size(), 2u);
+  EXPECT_EQ(s["weights"][1]["file"], "lighterglue_L3.pt");
+  EXPECT_TRUE(s["weights"][1]["reconstruction"].get<bool>());
+  EXPECT_GT(s["mnum_keypoints"].get<double>(), 100.0);
 }
 
 }  // namespace
