@@ -644,6 +644,11 @@ int RunCli(int argc, char** argv) {
                             "image to extract (default: a procedural street image)");
   std::vector<std::string> bench_sets;
   AddSetOption(bench_extract, &bench_sets);
+  bool bench_synthetic = false;
+  const char* kSyntheticHelp =
+      "replace missing weight files by synthetic ones with the official shapes (timings only; "
+      "the results mean nothing)";
+  bench_extract->add_flag("--synthetic-weights", bench_synthetic, kSyntheticHelp);
   CLI::App* bench_match = bench->add_subcommand(
       "match", "time per pair of a matcher (2048 keypoints per image) and peak memory");
   std::string bench_image0, bench_image1;
@@ -657,10 +662,7 @@ int RunCli(int argc, char** argv) {
   bench_match->add_option("--image0", bench_image0, "first image (default: a procedural facade)");
   bench_match->add_option("--image1", bench_image1, "second image (default: a procedural view)");
   AddSetOption(bench_match, &bench_sets);
-  bool bench_synthetic = false;
-  bench_match->add_flag("--synthetic-weights", bench_synthetic,
-                        "replace missing weight files by synthetic ones with the official shapes "
-                        "(timings only; the matches mean nothing)");
+  bench_match->add_flag("--synthetic-weights", bench_synthetic, kSyntheticHelp);
 
   // compare
   CLI::App* compare = app.add_subcommand(
@@ -750,6 +752,7 @@ int RunCli(int argc, char** argv) {
     return 0;
   }
   if (bench_extract->parsed()) {
+    UseSyntheticWeightsWhenMissing(bench_synthetic);
     return RunBenchExtract(bench_method, bench_size, bench_repeat, bench_image, bench_sets);
   }
   if (bench_match->parsed()) {
