@@ -347,11 +347,7 @@ HPatchesEvalResult RunHPatchesEval(const HPatchesEvalOptions& options) {
   const json summary = SummarizeHPatches(result.pairs, pair_options.thresholds);
   json ordered;
   ordered["method"] = options.method;
-  if (!MethodWeights(options.method, options.method_settings).empty()) {
-    // Which files the numbers come from, and whether any is a known stand-in.
-    ordered["weights"] = MethodWeightsSummary(options.method, options.method_settings);
-    ordered["reconstructed_weights"] = MethodUsesReconstructedWeights(options.method, options.method_settings);
-  }
+  AddWeightsProvenance(options.method, options.method_settings, &ordered);
   ordered["estimator"] = options.estimator;
   for (const std::string& key : HPatchesSummaryKeys()) {
     if (summary.contains(key) && !ordered.contains(key)) ordered[key] = summary[key];

@@ -362,11 +362,7 @@ MegaDepthEvalResult RunMegaDepthEval(const MegaDepthEvalOptions& options) {
   const json summary = SummarizeMegaDepth(records, thresholds);
   json ordered;
   ordered["method"] = options.method;
-  if (!MethodWeights(options.method, mo.settings).empty()) {
-    // Which files the numbers come from, and whether any is a known stand-in.
-    ordered["weights"] = MethodWeightsSummary(options.method, mo.settings);
-    ordered["reconstructed_weights"] = MethodUsesReconstructedWeights(options.method, mo.settings);
-  }
+  AddWeightsProvenance(options.method, mo.settings, &ordered);
   ordered["estimator"] = options.estimator;
   ordered["ransac_th"] = options.ransac_th;
   for (const std::string& key : MegaDepthSummaryKeys()) {

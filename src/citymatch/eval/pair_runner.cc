@@ -41,6 +41,14 @@ std::string MethodConfigString(const std::string& method, const MethodOptions& o
          "|nn_distance=" + std::to_string(o.nn_distance) + settings;
 }
 
+void AddWeightsProvenance(const std::string& method, const MethodSettings& settings,
+                          nlohmann::json* summary) {
+  if (MethodWeights(method, settings).empty()) return;
+  // Which files the numbers come from, and whether any is a known stand-in.
+  (*summary)["weights"] = MethodWeightsSummary(method, settings);
+  (*summary)["reconstructed_weights"] = MethodUsesReconstructedWeights(method, settings);
+}
+
 std::vector<nlohmann::json> RunPairs(int n, const std::function<nlohmann::json(int)>& evaluate,
                                      const PairRunnerOptions& options) {
   std::vector<nlohmann::json> records(std::max(n, 0));

@@ -110,5 +110,9 @@ std::string HashHex(const std::string& bytes);
 
 // A stable description of a method configuration for cache keys.
 std::string MethodConfigString(const std::string& method, const MethodOptions& options);
+// Adds summary.json's "weights" (each file the method loaded) and
+// "reconstructed_weights" to `summary`, for methods that load weights.
+void AddWeightsProvenance(const std::string& method, const MethodSettings& settings,
+                          nlohmann::json* summary);
 
 }  // namespace citymatch

@@ -342,11 +342,7 @@ TumEvalResult RunTumEval(const TumEvalOptions& options) {
   json summary = SummarizeTum(per_threshold, thresholds, &best);
   json ordered;
   ordered["method"] = options.method;
-  if (!MethodWeights(options.method, method_options.settings).empty()) {
-    // Which files the numbers come from, and whether any is a known stand-in.
-    ordered["weights"] = MethodWeightsSummary(options.method, method_options.settings);
-    ordered["reconstructed_weights"] = MethodUsesReconstructedWeights(options.method, method_options.settings);
-  }
+  AddWeightsProvenance(options.method, method_options.settings, &ordered);
   for (const std::string& key : TumSummaryKeys()) {
     if (key != "method" && summary.contains(key)) ordered[key] = summary[key];
   }
