@@ -15,6 +15,7 @@
 #include <functional>
 
 #include "citymatch/core/error.h"
+#include "citymatch/core/file_util.h"
 #include "citymatch/core/log.h"
 #include "citymatch/features/synthetic_weights.h"
 #include "citymatch/core/timer.h"
@@ -77,9 +78,8 @@ class Settings {
   double Number(const std::string& key, double fallback) const {
     const auto it = o_.settings.find(key);
     if (it == o_.settings.end()) return fallback;
-    char* end = nullptr;
-    const double v = std::strtod(it->second.c_str(), &end);
-    if (it->second.empty() || *end != '\0' || !std::isfinite(v)) {
+    double v = 0.0;
+    if (!ParseFiniteDouble(it->second, &v)) {
       ThrowError("--set " + key + "=" + it->second + ": not a finite number");
     }
     return v;
@@ -102,7 +102,7 @@ class Settings {
 class LearnedExtractor {
  public:
   LearnedExtractor(const std::string& kind, const MethodOptions& options, bool glue_config)
-      : kind_(kind), options_(options) {
+      : options_(options) {
     if (kind == "superpoint") {
       SuperPointOptions o;
       o.max_keypoints = options.max_keypoints;
@@ -146,7 +146,6 @@ class LearnedExtractor {
   }
 
  private:
-  std::string kind_;
   MethodOptions options_;
   std::unique_ptr<SuperPoint> superpoint_;
   std::unique_ptr<Disk> disk_;
@@ -178,7 +177,6 @@ class SparseLearnedMethod : public Method {
   SparseLearnedMethod(std::string name, const std::string& extractor, const std::string& matcher,
                       const MethodOptions& options)
       : name_(std::move(name)),
-        options_(options),
         extractor_(extractor, options, matcher != "nn"),
         offset_(extractor == "superpoint" ? 0.5 : 0.0) {
     const Settings s(options);
@@ -228,7 +226,6 @@ class SparseLearnedMethod : public Method {
 
  private:
   std::string name_;
-  MethodOptions options_;
   LearnedExtractor extractor_;
   double offset_;  // keypoint shift for the glue matchers (see InExtractorFrame)
   NnMatcherOptions nn_;
