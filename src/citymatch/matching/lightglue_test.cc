@@ -329,45 +329,5 @@ TEST(LightGlue, ConcurrentMatchesAgree) {
   EXPECT_GT(other[1].size(), 10u);
 }
 
-// Timing on the reference's size (2048 keypoints per image, 1600 x 1200),
-// printed only: build/citymatch_tests --gtest_also_run_disabled_tests
-// --gtest_filter='LightGlue.DISABLED_Timing*'
-TEST(LightGlue, DISABLED_Timing2048) {
-  auto inputs = [](int dim, int seed) {
-    torch::manual_seed(seed);
-    const int n = 2048;
-    const torch::Tensor k = torch::rand({n, 2}) * torch::tensor({1599.0f, 1199.0f});
-    torch::Tensor d = torch::randn({n, dim});
-    d = d / d.norm(2, 1, true);
-    Features f;
-    for (int i = 0; i < n; ++i) f.keypoints.emplace_back(k[i][0].item<float>(), k[i][1].item<float>());
-    f.descriptors = cv::Mat(n, dim, CV_32F);
-    std::memcpy(f.descriptors.data, d.data_ptr<float>(), sizeof(float) * n * dim);
-    f.image_width = 1600;
-    f.image_height = 1200;
-    return f;
-  };
-  auto time_ms = [](const LightGlue& lg, const Features& a, const Features& b) {
-    lg.Match(a, b);
-    std::vector<double> t;
-    for (int r = 0; r < 5; ++r) {
-      const auto t0 = std::chrono::steady_clock::now();
-      lg.Match(a, b);
-      t.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
-                      .count());
-    }
-    std::sort(t.begin(), t.end());
-    return t[t.size() / 2];
-  };
-  const LightGlue sp(SyntheticWeights("superpoint"));
-  std::printf("[timing] superpoint+lightglue 2048x2048: %.1f ms/pair (median of 5, %d threads)\n",
-              time_ms(sp, inputs(256, 1), inputs(256, 2)), at::get_num_threads());
-  if (std::ifstream(kL3Weights).good()) {
-    const LightGlue l3(ReadCheckpoint(kL3Weights), {"xfeat"});
-    std::printf("[timing] xfeat lighterglue_L3 2048x2048: %.1f ms/pair\n",
-                time_ms(l3, inputs(64, 3), inputs(64, 4)));
-  }
-}
-
 }  // namespace
 }  // namespace citymatch

@@ -268,49 +268,5 @@ TEST(Loftr, LightningCheckpointPrefixAndMissingKey) {
   }
 }
 
-// Not part of the suite (run with --gtest_also_run_disabled_tests): the
-// reference's --time input, 1024 x 768 boat1/boat2, test weights.
-// CITYMATCH_LOFTR_TIME_RUNS (3; warm-up when > 1), CITYMATCH_LOFTR_TIME_LAYOUT
-// (nchw | nhwc | both), CITYMATCH_TORCH_THREADS=2 to compare with the script.
-TEST(Loftr, DISABLED_Time1024x768) {
-  const std::string boat = std::string(CITYMATCH_SHARED_DIR) + "/data/boat/";
-  cv::Mat g[2];
-  for (int k = 0; k < 2; ++k) {
-    const cv::Mat u8 =
-        cv::imread(boat + "boat" + std::to_string(k + 1) + ".png", cv::IMREAD_GRAYSCALE);
-    ASSERT_FALSE(u8.empty());
-    cv::Mat r;
-    cv::resize(u8, r, cv::Size(1024, 768), 0, 0, cv::INTER_AREA);
-    r.convertTo(g[k], CV_32F, 1.0 / 255.0);
-  }
-  const char* runs_env = std::getenv("CITYMATCH_LOFTR_TIME_RUNS");
-  const int runs = runs_env ? std::max(1, std::atoi(runs_env)) : 3;
-  const char* layout = std::getenv("CITYMATCH_LOFTR_TIME_LAYOUT");  // nchw | nhwc | both
-  const std::string which = layout ? layout : "both";
-  for (bool cl : {false, true}) {
-    if (which != "both" && which != (cl ? "nhwc" : "nchw")) continue;
-    LoftrOptions o;
-    o.channels_last = cl;
-    Loftr loftr(TestWeights(), o);
-    if (runs > 1) loftr.Match(g[0], g[1]);  // warm-up
-    std::vector<double> ms;
-    size_t n = 0;
-    for (int r = 0; r < runs; ++r) {
-      const auto t0 = std::chrono::steady_clock::now();
-      n = loftr.Match(g[0], g[1]).size();
-      ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
-                       .count());
-    }
-    std::sort(ms.begin(), ms.end());
-    rusage u{};
-    getrusage(RUSAGE_SELF, &u);
-    std::printf("[time] LoFTR 1024x768 channels_last=%d: median %.0f ms/pair over %d runs "
-                "(min %.0f, max %.0f), %zu matches, peak RSS %.0f MiB, torch threads %d\n",
-                cl, ms[ms.size() / 2], runs, ms.front(), ms.back(), n, u.ru_maxrss / 1024.0,
-                at::get_num_threads());
-    std::fflush(stdout);
-  }
-}
-
 }  // namespace
 }  // namespace citymatch

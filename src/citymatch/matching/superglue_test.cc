@@ -246,51 +246,5 @@ TEST(SuperGlue, BadDescriptorsOrScoresAreErrors) {
   EXPECT_THROW(sg.Match(binary, f), Error);
 }
 
-// The inputs of the script's --time mode (2048 keypoints, 1600 x 1200).
-Features TimingFeatures(bool flip) {
-  const int n = 2048, dim = 256, width = 1600, height = 1200;
-  Features f;
-  f.descriptors = cv::Mat(n, dim, CV_32F);
-  for (int k = 0; k < n; ++k) {
-    const double kk = k;
-    f.keypoints.emplace_back(static_cast<float>(std::fmod(kk * 7919.0, width)),
-                             static_cast<float>(std::fmod(kk * 104729.0, height)));
-    f.scores.push_back(static_cast<float>(0.5 + 0.5 * std::sin(kk * 0.1)));
-    double norm = 0;
-    std::vector<double> d(dim);
-    for (int j = 0; j < dim; ++j) {
-      d[j] = std::sin((kk * dim + j) * 0.37 + 0.5);
-      norm += d[j] * d[j];
-    }
-    for (int j = 0; j < dim; ++j) f.descriptors.at<float>(k, j) = float(d[j] / std::sqrt(norm));
-  }
-  if (flip) {
-    std::reverse(f.keypoints.begin(), f.keypoints.end());
-    cv::flip(f.descriptors, f.descriptors, 0);
-  }
-  f.image_width = width;
-  f.image_height = height;
-  return f;
-}
-
-// Not a timed assertion: prints the C++ time at the reference size. Run with
-// --gtest_also_run_disabled_tests --gtest_filter='SuperGlue.DISABLED_*'.
-TEST(SuperGlue, DISABLED_TimeAt2048Keypoints) {
-  SuperGlue sg(Weights());
-  const Features f0 = TimingFeatures(false), f1 = TimingFeatures(true);
-  sg.Match(f0, f1);  // warm-up
-  std::vector<double> ms;
-  size_t matches = 0;
-  for (int r = 0; r < 5; ++r) {
-    Timer t;
-    matches = sg.Match(f0, f1).size();
-    ms.push_back(1000.0 * t.ElapsedSeconds());
-  }
-  std::sort(ms.begin(), ms.end());
-  std::printf("[superglue] 2048 x 2048 keypoints, 50 iterations, %d torch threads: median "
-              "%.1f ms per pair (%zu matches)\n",
-              at::get_num_threads(), ms[ms.size() / 2], matches);
-}
-
 }  // namespace
 }  // namespace citymatch
