@@ -12,7 +12,9 @@
 #include "citymatch/core/timer.h"
 #include "citymatch/image/image.h"
 #include "citymatch/matching/method.h"
+#include "citymatch/datasets/hpatches.h"
 #include "citymatch/nn/weights.h"
+#include "citymatch/nn/weights_test_util.h"
 
 namespace citymatch {
 namespace {
@@ -22,35 +24,6 @@ namespace fs = std::filesystem;
 const std::string kData = std::string(CITYMATCH_SHARED_DIR) + "/data/";
 const std::string kWeights = std::string(CITYMATCH_SHARED_DIR) + "/weights";
 
-Eigen::Matrix3d ReadHomography(const std::string& path) {
-  std::ifstream in(path);
-  Eigen::Matrix3d h;
-  for (int i = 0; i < 9; ++i) in >> h(i / 3, i % 3);
-  if (!in) ThrowError(path + ": expected 9 numbers");
-  return h;
-}
-
-// Points the weight manager at one folder for the test's lifetime.
-class ScopedWeightsDir {
- public:
-  explicit ScopedWeightsDir(const std::string& dir) {
-    for (const char* name : {"CITYMATCH_WEIGHTS", "HOME"}) {
-      const char* v = std::getenv(name);
-      saved_.emplace_back(name, v ? std::optional<std::string>(v) : std::nullopt);
-      unsetenv(name);
-    }
-    SetWeightsDir(dir);
-  }
-  ~ScopedWeightsDir() {
-    SetWeightsDir("");
-    for (const auto& [name, v] : saved_) {
-      if (v) setenv(name.c_str(), v->c_str(), 1);
-    }
-  }
-
- private:
-  std::vector<std::pair<std::string, std::optional<std::string>>> saved_;
-};
 
 class LearnedNnMethod : public ::testing::TestWithParam<std::string> {};
 
@@ -59,7 +32,7 @@ TEST_P(LearnedNnMethod, BoatGivesManyCorrectMatches) {
   const auto method = CreateMethod(GetParam(), MethodOptions{});
   const cv::Mat img0 = LoadImageRGB(kData + "boat/boat1.png");
   const cv::Mat img1 = LoadImageRGB(kData + "boat/boat2.png");
-  const Eigen::Matrix3d h = ReadHomography(kData + "boat/H.txt");
+  const Eigen::Matrix3d h = ReadHPatchesHomography(kData + "boat/H.txt");
   method->Extract(img0);  // warm-up (allocators, thread pool)
   Timer timer;
   const PairMatches pm = method->MatchPair(img0, img1, nullptr);
@@ -104,11 +77,8 @@ TEST_P(LearnedNnMethod, ListedAsAvailable) {
 }
 
 TEST_P(LearnedNnMethod, MissingWeightsGiveTheWeightManagersMessage) {
-  const fs::path empty =
-      fs::temp_directory_path() / ("citymatch_noweights_" + std::to_string(::getpid()));
-  fs::create_directories(empty);
   {
-    ScopedWeightsDir weights(empty.string());
+    ScopedWeightsDir weights(EmptyWeightsDir());
     const std::string file = GetParam() == "aliked+nn" ? "aliked-n16" : "xfeat";
     std::string expected;
     try {
@@ -130,7 +100,6 @@ TEST_P(LearnedNnMethod, MissingWeightsGiveTheWeightManagersMessage) {
       }
     }
   }
-  fs::remove_all(empty);
 }
 
 INSTANTIATE_TEST_SUITE_P(Methods, LearnedNnMethod, ::testing::Values("aliked+nn", "xfeat+nn"),

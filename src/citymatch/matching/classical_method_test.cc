@@ -12,6 +12,7 @@
 #include "citymatch/features/features.h"
 #include "citymatch/image/image.h"
 #include "citymatch/matching/classical_matchers.h"
+#include "citymatch/datasets/hpatches.h"
 #include "citymatch/matching/method.h"
 
 namespace citymatch {
@@ -20,13 +21,6 @@ namespace {
 const std::string kData = std::string(CITYMATCH_SHARED_DIR) + "/data/";
 const std::string kGraffiti = kData + "hpatches/hpatches-sequences-release/v_graffiti/";
 
-Eigen::Matrix3d ReadHomography(const std::string& path) {
-  std::ifstream in(path);
-  Eigen::Matrix3d h;
-  for (int i = 0; i < 9; ++i) in >> h(i / 3, i % 3);
-  if (!in) ThrowError(path + ": expected 9 numbers");
-  return h;
-}
 
 Eigen::Vector2d Apply(const Eigen::Matrix3d& h, const Eigen::Vector2d& p) {
   return (h * p.homogeneous()).hnormalized();
@@ -71,7 +65,7 @@ TEST(ClassicalMethod, SiftFlannGraffitiFullResolution) {
   MethodOptions options;
   options.resize = 0;
   const PairResult r = RunPair("sift+flann", options, kGraffiti + "1.ppm", kGraffiti + "2.ppm",
-                               ReadHomography(kGraffiti + "H_1_2"));
+                               ReadHPatchesHomography(kGraffiti + "H_1_2"));
   EXPECT_GT(r.matches, 500u);
   EXPECT_GT(r.inlier_fraction, 0.7);
   EXPECT_LT(r.median, 1.5);
@@ -81,7 +75,7 @@ TEST(ClassicalMethod, SiftFlannGraffitiFullResolution) {
 // 600). The method returns original-resolution keypoints, so the original H
 // applies; the extractor on the resized images needs the corrected H.
 TEST(ClassicalMethod, SiftFlannGraffitiShortSide480) {
-  const Eigen::Matrix3d h = ReadHomography(kGraffiti + "H_1_2");
+  const Eigen::Matrix3d h = ReadHPatchesHomography(kGraffiti + "H_1_2");
   MethodOptions options;
   options.resize = 600;
   const PairResult r = RunPair("sift+flann", options, kGraffiti + "1.ppm", kGraffiti + "2.ppm", h);
@@ -108,7 +102,7 @@ TEST(ClassicalMethod, SiftFlannGraffitiShortSide480) {
 }
 
 TEST(ClassicalMethod, OrbAndAkazeOnBoat) {
-  const Eigen::Matrix3d h = ReadHomography(kData + "boat/H.txt");
+  const Eigen::Matrix3d h = ReadHPatchesHomography(kData + "boat/H.txt");
   for (const char* name : {"orb+nn", "akaze+nn", "sift+flann"}) {
     SCOPED_TRACE(name);
     const PairResult r =

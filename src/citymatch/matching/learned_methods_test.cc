@@ -9,6 +9,7 @@
 #include <fstream>
 
 #include "citymatch/core/error.h"
+#include "citymatch/datasets/hpatches.h"
 #include "citymatch/features/synthetic_weights.h"
 #include "citymatch/features/xfeat.h"
 #include "citymatch/image/image.h"
@@ -23,14 +24,6 @@ namespace citymatch {
 namespace {
 
 const std::string kShared = CITYMATCH_SHARED_DIR;
-
-Eigen::Matrix3d BoatHomography() {
-  std::ifstream in(kShared + "/data/boat/H.txt");
-  Eigen::Matrix3d h;
-  for (int i = 0; i < 9; ++i) in >> h(i / 3, i % 3);
-  if (!in) ThrowError(kShared + "/data/boat/H.txt: expected 9 numbers");
-  return h;
-}
 
 double TransferError(const Eigen::Matrix3d& h, const Eigen::Vector2d& p0, const Eigen::Vector2d& p1) {
   const Eigen::Vector3d q = h * p0.homogeneous();
@@ -79,7 +72,7 @@ TEST(LearnedMethods, XFeatLighterGlueEqualsItsPartsAndFindsTheBoatHomography) {
 
   // Real weights, real pair: most matches agree with the true homography
   // (keypoints in the original resolution).
-  const Eigen::Matrix3d h = BoatHomography();
+  const Eigen::Matrix3d h = ReadHPatchesHomography(kShared + "/data/boat/H.txt");
   size_t good = 0;
   for (const Match& x : m) good += TransferError(h, f0.keypoints[x.i0], f1.keypoints[x.i1]) < 5.0;
   std::printf("xfeat+lighterglue on boat at 640 px: %zu matches, %zu within 5 px of H\n", m.size(),

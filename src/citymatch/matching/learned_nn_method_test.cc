@@ -8,6 +8,7 @@
 #include "citymatch/image/image.h"
 #include "citymatch/matching/method.h"
 #include "citymatch/nn/weights.h"
+#include "citymatch/nn/weights_test_util.h"
 
 namespace citymatch {
 namespace {
@@ -62,10 +63,10 @@ TEST(LearnedNnMethod, KeypointsInOriginalResolution) {
 }
 
 TEST(LearnedNnMethod, MissingWeightsGiveTheManagersMessage) {
+  const ScopedWeightsDir none(EmptyWeightsDir());
   std::string expected;
   try {
     ResolveWeights("disk");
-    GTEST_SKIP() << "DISK weights are present";
   } catch (const Error& e) {
     expected = e.what();
   }

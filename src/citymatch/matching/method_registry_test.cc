@@ -9,6 +9,7 @@
 #include "citymatch/eval/pair_runner.h"
 #include "citymatch/matching/method.h"
 #include "citymatch/nn/weights.h"
+#include "citymatch/nn/weights_test_util.h"
 
 namespace citymatch {
 namespace {
@@ -62,16 +63,20 @@ TEST(MethodRegistry, EveryPaperMethodIsListedRunnableOrMissingNamedWeights) {
 }
 
 TEST(MethodRegistry, MissingMatcherWeightsNameFileFoldersAndUrl) {
-  SetWeightsDir(kWeights);
-  if (WeightsPresent("superpoint-lightglue")) {
-    GTEST_SKIP() << "superpoint_lightglue.pth is present in " << kWeights
-                 << ": the missing-file message cannot be provoked";
-  }
+  const std::string empty = EmptyWeightsDir();
+  const ScopedWeightsDir none(empty);
+  // The extractor's file is the first one missing.
   const std::string e = ErrorOf([] { CreateMethod("superpoint+lightglue"); });
-  EXPECT_NE(e.find("superpoint_lightglue.pth"), std::string::npos) << e;
-  EXPECT_NE(e.find(kWeights), std::string::npos) << e;
-  EXPECT_NE(e.find(GetWeightInfo("superpoint-lightglue").url), std::string::npos) << e;
-  SetWeightsDir("");
+  EXPECT_NE(e.find("superpoint_v1.pth"), std::string::npos) << e;
+  EXPECT_NE(e.find(empty), std::string::npos) << e;
+  EXPECT_NE(e.find(GetWeightInfo("superpoint").url), std::string::npos) << e;
+  // The listing names both files of the pair.
+  for (const MethodInfo& m : ListMethods()) {
+    if (m.name != "superpoint+lightglue") continue;
+    EXPECT_FALSE(m.available);
+    EXPECT_NE(m.missing_reason.find("superpoint_lightglue.pth"), std::string::npos);
+    EXPECT_NE(m.missing_reason.find(GetWeightInfo("superpoint-lightglue").url), std::string::npos);
+  }
 }
 
 TEST(MethodRegistry, SettingsAreCheckedPerMethod) {
