@@ -8,6 +8,10 @@ if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE Release)
 endif()
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+endif()
 
 option(CITYMATCH_BUILD_TESTS "Build the unit tests" ON)
 
@@ -62,7 +66,6 @@ target_include_directories(citymatch_lib PUBLIC ${CMAKE_SOURCE_DIR}/src ${CMAKE_
 target_link_libraries(citymatch_lib PUBLIC ${OpenCV_LIBS} Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads ${TORCH_LIBRARIES}
   citygml::citygml PkgConfig::PROJ)
 target_compile_options(citymatch_lib PRIVATE -Wall -Wextra)
-target_compile_definitions(citymatch_lib PUBLIC CITYMATCH_SHARED_DIR="${CMAKE_SOURCE_DIR}/../shared")
 
 file(GLOB APP_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/citymatch/apps/*.cc)
 list(FILTER APP_SOURCES EXCLUDE REGEX "_test\\.cc$")
@@ -79,8 +82,11 @@ if(CITYMATCH_BUILD_TESTS)
   file(GLOB APP_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/citymatch/apps/*_test.cc)
   add_executable(citymatch_tests ${CITYMATCH_TEST_SOURCES} ${APP_TEST_SOURCES})
   target_link_libraries(citymatch_tests PRIVATE citymatch_lib GTest::gtest GTest::gtest_main)
+  # Only the tests name the checkout's paths, so library objects do not
+  # depend on where the checkout lies.
   target_compile_definitions(citymatch_tests PRIVATE
-    CITYMATCH_BINARY="$<TARGET_FILE:citymatch>")
+    CITYMATCH_BINARY="$<TARGET_FILE:citymatch>"
+    CITYMATCH_SHARED_DIR="${CMAKE_SOURCE_DIR}/../shared")
   add_dependencies(citymatch_tests citymatch)
   include(GoogleTest)
   gtest_discover_tests(citymatch_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
