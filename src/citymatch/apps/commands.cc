@@ -17,6 +17,7 @@
 #include "citymatch/core/log.h"
 #include "citymatch/core/timer.h"
 #include "citymatch/core/version.h"
+#include "citymatch/cache/feature_cache.h"
 #include "citymatch/datasets/synthetic.h"
 #include "citymatch/datasets/tum_facade.h"
 #include "citymatch/eval/compare.h"
@@ -86,65 +87,6 @@ void AddTumEvalOptions(CLI::App* cmd, TumEvalOptions* o) {
       ->capture_default_str();
 }
 
-// Side-by-side picture of a camera-to-texture pair: green where the match's
-// world point reprojects within 30 px of its camera pixel under the GT pose.
-void DrawTumPair(const std::string& out_dir, const std::string& method, const TumPairDetail& d) {
-  const cv::Mat texture = LoadImageRGB(d.facade_image);
-  const cv::Mat image = LoadImageRGB(d.camera_image);
-  std::vector<Eigen::Vector2d> camera_pixels;
-  for (const Match& m : d.matches->matches) camera_pixels.push_back(d.matches->keypoints1[m.i1]);
-  const std::vector<bool> flags =
-      ReprojectionInlierFlags(*d.world, camera_pixels, d.camera, d.cam_from_world_gt, 30.0);
-  DrawMatchesOptions options;
-  options.title = method + "  pair " + std::to_string(d.index);
-  char metric[128];
-  const nlohmann::json& rec = *d.record;
-  std::snprintf(metric, sizeof(metric), "green: reprojection < 30 px with the GT pose; P@30px %.3f",
-                rec.value("prec@30px", 0.0));
-  options.metric = metric;
-  const cv::Mat picture = DrawMatches(texture, image, d.matches->keypoints0,
-                                      d.matches->keypoints1, d.matches->matches, flags, options);
-  char name[64];
-  std::snprintf(name, sizeof(name), "pair_%04d.png", d.index);
-  WritePngRGB(JoinPath(JoinPath(out_dir, "viz"), name), picture);
-}
-
-int RunEvalTum(TumEvalOptions o, const std::string& out, int viz) {
-  o.out_dir = out.empty() ? JoinPath("results", "tum_" + SafeName(o.method)) : out;
-  o.progress = true;
-  if (viz > 0) {
-    o.viz_pairs = viz;
-    const std::string out_dir = o.out_dir;
-    const std::string method = o.method;
-    o.visualize = [out_dir, method](const TumPairDetail& d) { DrawTumPair(out_dir, method, d); };
-  }
-  const TumEvalResult r = RunTumEval(o);
-  const std::string curve = JoinPath(o.out_dir, "error_curve.png");
-  WriteErrorCurvePng(r.summary, r.pairs, curve);
-  std::cout << FormatTumTable({r.summary});
-  std::cout << "wrote " << JoinPath(o.out_dir, "summary.json") << ", "
-            << JoinPath(o.out_dir, "pairs.jsonl") << " and " << curve;
-  if (viz > 0) std::cout << " (match pictures in " << JoinPath(o.out_dir, "viz") << ")";
-  std::cout << "\n";
-  return 0;
-}
-
-template <typename Result>
-void FinishEval(const Result& r, const std::string& out_dir, const std::string& table) {
-  const std::string curve = JoinPath(out_dir, "error_curve.png");
-  WriteErrorCurvePng(r.summary, r.pairs, curve);
-  std::cout << table << "wrote " << JoinPath(out_dir, "summary.json") << ", "
-            << JoinPath(out_dir, "pairs.jsonl") << " and " << curve << "\n";
-}
-
-// The threshold a summary's numbers belong to (the best one after a sweep).
-double ReportedThreshold(const nlohmann::json& summary) {
-  if (summary.contains("best_ransac_th") && summary["best_ransac_th"].is_number()) {
-    return summary["best_ransac_th"].get<double>();
-  }
-  return summary["ransac_th"].get<double>();
-}
-
 void DrawPictures(const std::vector<PairPicture>& pictures, const std::string& out_dir) {
   for (size_t i = 0; i < pictures.size(); ++i) {
     const PairPicture& p = pictures[i];
@@ -164,19 +106,35 @@ void DrawPictures(const std::vector<PairPicture>& pictures, const std::string& o
   }
 }
 
+void FinishEval(const EvalResult& r, const std::string& out_dir, const std::string& table) {
+  const std::string curve = JoinPath(out_dir, "error_curve.png");
+  WriteErrorCurvePng(r.summary, r.pairs, curve);
+  std::cout << table << "wrote " << JoinPath(out_dir, "summary.json") << ", "
+            << JoinPath(out_dir, "pairs.jsonl") << " and " << curve << "\n";
+  DrawPictures(r.pictures, out_dir);
+}
+
+int RunEvalTum(TumEvalOptions o, const std::string& out, int viz) {
+  o.out_dir = out.empty() ? JoinPath("results", "tum_" + SafeName(o.method)) : out;
+  o.viz_pairs = viz;
+  const EvalResult r = RunTumEval(o);
+  FinishEval(r, o.out_dir, FormatTumTable({r.summary}));
+  return 0;
+}
+
 int RunEvalHPatches(HPatchesEvalOptions o, const std::string& out, int viz) {
   o.out_dir = out.empty() ? JoinPath("results", "hpatches_" + SafeName(o.method)) : out;
-  const HPatchesEvalResult r = RunHPatchesEval(o);
+  o.viz_pairs = viz;
+  const EvalResult r = RunHPatchesEval(o);
   FinishEval(r, o.out_dir, FormatHPatchesTable({r.summary}));
-  if (viz > 0) DrawPictures(HPatchesPairPictures(o, viz, ReportedThreshold(r.summary)), o.out_dir);
   return 0;
 }
 
 int RunEvalMegaDepth(MegaDepthEvalOptions o, const std::string& out, int viz) {
   o.out_dir = out.empty() ? JoinPath("results", "megadepth1500_" + SafeName(o.method)) : out;
-  const MegaDepthEvalResult r = RunMegaDepthEval(o);
+  o.viz_pairs = viz;
+  const EvalResult r = RunMegaDepthEval(o);
   FinishEval(r, o.out_dir, FormatMegaDepthTable({r.summary}));
-  if (viz > 0) DrawPictures(MegaDepthPairPictures(o, viz, ReportedThreshold(r.summary)), o.out_dir);
   return 0;
 }
 
@@ -303,7 +261,7 @@ int RunBenchMatch(const std::string& method_name, int size, int keypoints, int r
     image0 = scene->facade();
     image1 = scene->camera();
   }
-  if (size < 0) size = ReferenceResize(method_name, "megadepth");
+  if (size < 0) size = ReferenceResize(method_name, Benchmark::kMegadepth1500);
   const cv::Mat rgb0 = LoadImageRGB(image0), rgb1 = LoadImageRGB(image1);
   const std::unique_ptr<Method> method =
       CreateMethod(method_name, BenchMethodOptions(size, keypoints, sets));
@@ -366,6 +324,7 @@ int RunMethods() {
     }
     std::printf("%-20s %-9s %s%s\n", m.name.c_str(), m.available ? "runnable" : "missing",
                 m.description.c_str(), note.c_str());
+    std::printf("%-20s %-9s reference: %s\n", "", "", m.reference.c_str());
     if (!m.settings.empty()) {
       std::string keys;
       for (const std::string& kv : m.settings) keys += (keys.empty() ? "" : ", ") + kv;
@@ -700,7 +659,6 @@ int RunCli(int argc, char** argv) {
   hp.method_settings = ParseSets(hp_sets);
   md.method_settings = ParseSets(md_sets);
   lo.method_options.settings = ParseSets(lo_sets);
-  if (lo.method == "loftr") lo.method_options.resize = ReferenceResize("loftr", "tum");
 
   if (eval_tum->parsed()) return RunEvalTum(tum, tum_out, tum_viz);
   if (eval_hp->parsed()) return RunEvalHPatches(hp, hp_out, hp_viz);

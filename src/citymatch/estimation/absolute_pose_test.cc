@@ -67,7 +67,7 @@ TEST(AbsolutePose, ExactCorrespondencesAtUtmMagnitude) {
 TEST(AbsolutePose, NoisyWithOutliersAndRefinement) {
   const Scene s = MakeScene(400, 1.0, 0.3, 2);
   AbsolutePoseOptions options;
-  options.max_iterations = 1000;
+  options.ransac.max_iterations = 1000;
   const AbsolutePoseReport r = EstimateAbsolutePose(s.pixels, s.world, s.camera, options);
   ASSERT_TRUE(r.success) << r.failure;
   EXPECT_GT(r.num_inliers, 240);
@@ -77,7 +77,7 @@ TEST(AbsolutePose, NoisyWithOutliersAndRefinement) {
   EXPECT_LT(e.rotation_deg, 0.1);
   EXPECT_LT(e.center, 0.3);
 
-  options.refine = true;
+  options.ransac.refine = true;
   const AbsolutePoseReport rr = EstimateAbsolutePose(s.pixels, s.world, s.camera, options);
   ASSERT_TRUE(rr.success);
   const AbsolutePoseErrors er = ComputeAbsolutePoseErrors(
@@ -89,8 +89,8 @@ TEST(AbsolutePose, NoisyWithOutliersAndRefinement) {
 TEST(AbsolutePose, MagsacEstimator) {
   const Scene s = MakeScene(400, 1.0, 0.3, 6);
   AbsolutePoseOptions options;
-  options.estimator = "magsac";
-  options.max_iterations = 1000;
+  options.ransac.estimator = RobustEstimator::kMagsac;
+  options.ransac.max_iterations = 1000;
   const AbsolutePoseReport r = EstimateAbsolutePose(s.pixels, s.world, s.camera, options);
   ASSERT_TRUE(r.success) << r.failure;
   EXPECT_GT(r.num_inliers, 240);
@@ -98,8 +98,8 @@ TEST(AbsolutePose, MagsacEstimator) {
                                                          r.origin, s.cam_from_world);
   EXPECT_LT(e.rotation_deg, 0.1);
   EXPECT_LT(e.center, 0.3);
-  options.estimator = "bogus";
-  EXPECT_THROW(EstimateAbsolutePose(s.pixels, s.world, s.camera, options), Error);
+  // Estimator names are parsed once, where they come in.
+  EXPECT_THROW(ParseRobustEstimator("bogus"), Error);
 }
 
 TEST(AbsolutePose, HonoursLensDistortion) {
@@ -130,7 +130,7 @@ TEST(AbsolutePose, NonFiniteInputIsAnError) {
   EXPECT_THROW(EstimateAbsolutePose(s.pixels, s.world, s.camera, {}), Error);
   s = MakeScene(20, 0.0, 0.0, 5);
   AbsolutePoseOptions bad;
-  bad.ransac_threshold_px = -1;
+  bad.ransac.max_error = -1;
   EXPECT_THROW(EstimateAbsolutePose(s.pixels, s.world, s.camera, bad), Error);
 }
 

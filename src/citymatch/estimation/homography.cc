@@ -10,7 +10,6 @@
 namespace citymatch {
 namespace {
 
-constexpr double kInf = std::numeric_limits<double>::infinity();
 
 HomographyReport Failure(size_t n, const std::string& why) {
   HomographyReport r;
@@ -35,30 +34,6 @@ Eigen::Matrix3d NormalizingTransform(const std::vector<Eigen::Vector2d>& points)
 }
 
 }  // namespace
-
-Eigen::Vector2d ApplyHomography(const Eigen::Matrix3d& h, const Eigen::Vector2d& x) {
-  const Eigen::Vector3d y = h * x.homogeneous();
-  return y.head<2>() / y.z();
-}
-
-double SymmetricHomographyError(const Eigen::Matrix3d& image1_from_image0,
-                                const Eigen::Vector2d& x0, const Eigen::Vector2d& x1) {
-  const Eigen::Matrix3d inverse = image1_from_image0.inverse();
-  return 0.5 * ((ApplyHomography(image1_from_image0, x0) - x1).norm() +
-                (ApplyHomography(inverse, x1) - x0).norm());
-}
-
-double HomographyCornerError(const Eigen::Matrix3d& estimate, const Eigen::Matrix3d& ground_truth,
-                             int width, int height) {
-  const Eigen::Vector2d corners[4] = {
-      {0.0, 0.0}, {double(width), 0.0}, {double(width), double(height)}, {0.0, double(height)}};
-  double sum = 0.0;
-  for (const Eigen::Vector2d& c : corners) {
-    sum += (ApplyHomography(estimate, c) - ApplyHomography(ground_truth, c)).norm();
-  }
-  const double e = sum / 4.0;
-  return std::isfinite(e) ? e : kInf;
-}
 
 HomographyReport EstimateHomographyDlt(const std::vector<Eigen::Vector2d>& points0,
                                        const std::vector<Eigen::Vector2d>& points1,
@@ -107,15 +82,9 @@ HomographyReport EstimateHomographyDlt(const std::vector<Eigen::Vector2d>& point
 HomographyReport EstimateHomographyRobust(const std::vector<Eigen::Vector2d>& points0,
                                           const std::vector<Eigen::Vector2d>& points1,
                                           const HomographyOptions& options) {
-  int method = 0;
-  if (options.estimator == "opencv") {
-    method = cv::RANSAC;
-  } else if (options.estimator == "magsac") {
-    method = cv::USAC_MAGSAC;
-  } else {
-    ThrowError("unknown homography estimator '" + options.estimator +
-               "' (expected 'opencv' or 'magsac')");
-  }
+  CheckRansacOptions(options.ransac, "homography");
+  const int method = options.ransac.estimator == RobustEstimator::kMagsac ? cv::USAC_MAGSAC
+                                                                          : cv::RANSAC;
   const size_t n = points0.size();
   if (points1.size() != n) return Failure(n, "point sets differ in count");
   if (n < 4) return Failure(n, "fewer than 4 correspondences");
@@ -128,8 +97,8 @@ HomographyReport EstimateHomographyRobust(const std::vector<Eigen::Vector2d>& po
   }
   cv::Mat h, mask;
   try {
-    h = cv::findHomography(src, dst, method, options.ransac_threshold, mask, options.max_iterations,
-                           options.confidence);
+    h = cv::findHomography(src, dst, method, options.ransac.max_error, mask,
+                           options.ransac.max_iterations, options.ransac.confidence);
   } catch (const cv::Exception& e) {
     return Failure(n, std::string("OpenCV: ") + e.what());
   }

@@ -4,24 +4,22 @@
 #include <string>
 #include <vector>
 
+#include "citymatch/estimation/ransac.h"
+#include "citymatch/geometry/homography_math.h"
+
 namespace citymatch {
 
-// Robust homography estimation as glue-factory's OpenCV estimator.
+// Robust homography estimation as glue-factory's OpenCV estimator:
+// cv::findHomography with RANSAC (or USAC_MAGSAC), 3 px, 3000 iterations,
+// confidence 0.995. local_optimization and refine are not used.
 struct HomographyOptions {
-  // "opencv": cv::findHomography with RANSAC; "magsac": cv::USAC_MAGSAC.
-  std::string estimator = "opencv";
-  double ransac_threshold = 3.0;  // reprojection threshold in px
-  int max_iterations = 3000;
-  double confidence = 0.995;
+  RansacOptions ransac{RobustEstimator::kRansac, 3.0, 3000, 0.995};
 };
 
-struct HomographyReport {
-  bool success = false;
-  std::string failure;  // why, when !success
+// inlier_mask: one per correspondence; all 0 on failure.
+struct HomographyReport : RansacStats {
   // x1 ~ H x0; identity when !success (as glue-factory returns).
   Eigen::Matrix3d image1_from_image0 = Eigen::Matrix3d::Identity();
-  std::vector<char> inlier_mask;  // one per correspondence; all 0 on failure
-  int num_inliers = 0;
 };
 
 // Weighted DLT on all correspondences, numerically as kornia's
@@ -36,25 +34,9 @@ HomographyReport EstimateHomographyDlt(const std::vector<Eigen::Vector2d>& point
 
 // cv::findHomography (RANSAC or USAC_MAGSAC) on float32 points, as
 // glue-factory passes them. Fewer than 4 correspondences, an OpenCV error or
-// an empty result give failure, never an exception. Throws Error for an
-// unknown estimator name.
+// an empty result give failure, never an exception.
 HomographyReport EstimateHomographyRobust(const std::vector<Eigen::Vector2d>& points0,
                                           const std::vector<Eigen::Vector2d>& points1,
                                           const HomographyOptions& options);
-
-// pi(H x) (no epsilon: a point at infinity maps to inf/nan).
-Eigen::Vector2d ApplyHomography(const Eigen::Matrix3d& h, const Eigen::Vector2d& x);
-
-// (|pi(H x0) - x1| + |pi(H^-1 x1) - x0|) / 2, glue-factory's
-// sym_homography_error.
-double SymmetricHomographyError(const Eigen::Matrix3d& image1_from_image0,
-                                const Eigen::Vector2d& x0, const Eigen::Vector2d& x1);
-
-// Mean distance between the corners (0,0), (W,0), (W,H), (0,H) of image 0
-// mapped by the estimate and by the ground truth (glue-factory's
-// homography_corner_error: W and H, not W-1 and H-1). Non-finite results are
-// returned as +inf.
-double HomographyCornerError(const Eigen::Matrix3d& estimate, const Eigen::Matrix3d& ground_truth,
-                             int width, int height);
 
 }  // namespace citymatch

@@ -86,8 +86,8 @@ TEST(HomographyRobust, RansacAndMagsacRejectOutliers) {
   }
   for (const char* est : {"opencv", "magsac"}) {
     HomographyOptions o;
-    o.estimator = est;
-    o.ransac_threshold = 2.0;
+    o.ransac.estimator = ParseRobustEstimator(est);
+    o.ransac.max_error = 2.0;
     const HomographyReport r = EstimateHomographyRobust(p0, p1, o);
     ASSERT_TRUE(r.success) << est << ": " << r.failure;
     EXPECT_LT(HomographyCornerError(r.image1_from_image0, TestHomography(), 600, 480), 1.0) << est;
@@ -107,8 +107,9 @@ TEST(HomographyRobust, TooFewMatchesAndUnknownEstimator) {
   EXPECT_EQ(r.num_inliers, 0);
   EXPECT_EQ(r.inlier_mask.size(), 3u);
   EXPECT_FALSE(EstimateHomographyRobust({}, {}, {}).success);
+  EXPECT_THROW(ParseRobustEstimator("poselib"), Error);
   HomographyOptions o;
-  o.estimator = "poselib";
+  o.ransac.max_error = 0;  // unusable options are an error, not a failed estimate
   EXPECT_THROW(EstimateHomographyRobust(p0, p1, o), Error);
 }
 

@@ -27,17 +27,10 @@ const std::vector<double>& RelativePoseSweepThresholds() {
   return kThresholds;
 }
 
-void CheckRelativePoseEstimator(const std::string& name) {
-  if (name != "opencv" && name != "magsac") {
-    ThrowError("unknown relative pose estimator '" + name + "' (known: opencv, magsac)");
-  }
-}
-
 RelativePoseReport EstimateRelativePose(const std::vector<Eigen::Vector2d>& points0,
                                         const std::vector<Eigen::Vector2d>& points1,
                                         const Eigen::Matrix3d& K0, const Eigen::Matrix3d& K1,
                                         const RelativePoseOptions& options) {
-  CheckRelativePoseEstimator(options.estimator);
   RelativePoseReport report;
   const int n = static_cast<int>(points0.size());
   report.inlier_mask.assign(n, 0);
@@ -50,12 +43,12 @@ RelativePoseReport EstimateRelativePose(const std::vector<Eigen::Vector2d>& poin
                      " matches (" + std::to_string(n) + ")";
     return report;
   }
-  if (!(options.ransac_threshold_px > 0)) {
+  if (!(options.ransac.max_error > 0)) {
     report.failure = "RANSAC threshold must be > 0";
     return report;
   }
   const double f_mean = (K0(0, 0) + K0(1, 1) + K1(0, 0) + K1(1, 1)) / 4.0;
-  const double threshold = options.ransac_threshold_px / f_mean;
+  const double threshold = options.ransac.max_error / f_mean;
 
   cv::Mat pts0(n, 2, CV_64F), pts1(n, 2, CV_64F);
   for (int i = 0; i < n; ++i) {
@@ -70,11 +63,13 @@ RelativePoseReport EstimateRelativePose(const std::vector<Eigen::Vector2d>& poin
   }
 
   const cv::Mat eye = cv::Mat::eye(3, 3, CV_64F);
-  const int method = options.estimator == "magsac" ? cv::USAC_MAGSAC : cv::RANSAC;
+  const int method =
+      options.ransac.estimator == RobustEstimator::kMagsac ? cv::USAC_MAGSAC : cv::RANSAC;
   ScopedFreshRng fresh_rng;
   cv::Mat e_all, mask;
   try {
-    e_all = cv::findEssentialMat(pts0, pts1, eye, method, options.confidence, threshold, mask);
+    e_all = cv::findEssentialMat(pts0, pts1, eye, method, options.ransac.confidence, threshold,
+                                 options.ransac.max_iterations, mask);
   } catch (const cv::Exception& e) {
     // Degenerate configurations make some OpenCV paths assert; that is a
     // failed estimate, not a program error.

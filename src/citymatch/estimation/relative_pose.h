@@ -4,27 +4,23 @@
 #include <string>
 #include <vector>
 
+#include "citymatch/estimation/ransac.h"
 #include "citymatch/geometry/rigid3d.h"
 
 namespace citymatch {
 
+// glue-factory's OpenCV estimator: findEssentialMat with RANSAC (or
+// USAC_MAGSAC), 1 px, OpenCV's 1000 iterations, confidence 0.99999.
+// local_optimization and refine are not used.
 struct RelativePoseOptions {
-  // "opencv": findEssentialMat with RANSAC (glue-factory's OpenCV
-  // estimator); "magsac": the same call with USAC_MAGSAC.
-  std::string estimator = "opencv";
-  double ransac_threshold_px = 1.0;  // in pixels of the (resized) images
-  double confidence = 0.99999;
+  RansacOptions ransac{RobustEstimator::kRansac, 1.0, 1000, 0.99999};
   int min_matches = 5;  // fewer: failure without calling OpenCV
 };
 
-struct RelativePoseReport {
-  bool success = false;
-  std::string failure;     // why, when !success
+// Cheirality inliers of the chosen essential matrix (a subset of the RANSAC
+// inliers), one entry per correspondence.
+struct RelativePoseReport : RansacStats {
   Rigid3d cam1_from_cam0;  // T_0to1; translation has unit norm
-  // Cheirality inliers of the chosen essential matrix (a subset of the
-  // RANSAC inliers), one entry per correspondence.
-  std::vector<char> inlier_mask;
-  int num_inliers = 0;
   int num_candidates = 0;  // essential matrices findEssentialMat returned
 };
 
@@ -48,8 +44,5 @@ RelativePoseReport EstimateRelativePose(const std::vector<Eigen::Vector2d>& poin
 
 // The RANSAC thresholds (px) swept when the threshold is given as -1.
 const std::vector<double>& RelativePoseSweepThresholds();
-
-// Validates an estimator name; throws Error listing the known ones.
-void CheckRelativePoseEstimator(const std::string& name);
 
 }  // namespace citymatch

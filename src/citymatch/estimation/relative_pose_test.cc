@@ -39,8 +39,8 @@ TEST(RelativePose, RecoversExactPoseFromSyntheticCorrespondences) {
   const Scene s = MakeScene(100, 3);
   for (const char* estimator : {"opencv", "magsac"}) {
     RelativePoseOptions o;
-    o.estimator = estimator;
-    o.ransac_threshold_px = 1.0;
+    o.ransac.estimator = ParseRobustEstimator(estimator);
+    o.ransac.max_error = 1.0;
     const RelativePoseReport r = EstimateRelativePose(s.points0, s.points1, s.K0, s.K1, o);
     ASSERT_TRUE(r.success) << estimator << ": " << r.failure;
     EXPECT_LT(RotationErrorDeg(r.cam1_from_cam0.rotation, s.cam1_from_cam0.rotation), 1e-3)
@@ -70,7 +70,7 @@ TEST(RelativePose, DegenerateInputFailsWithoutThrowing) {
   K(0, 0) = K(1, 1) = 500;
   for (const char* estimator : {"opencv", "magsac"}) {
     RelativePoseOptions o;
-    o.estimator = estimator;
+    o.ransac.estimator = ParseRobustEstimator(estimator);
     RelativePoseReport r;
     EXPECT_NO_THROW(r = EstimateRelativePose(same, same, K, K, o));
   }
@@ -93,10 +93,9 @@ TEST(RelativePose, ReproducibleAndLeavesTheCallersRngAlone) {
 }
 
 TEST(RelativePose, UnknownEstimatorIsAnError) {
-  const Scene s = MakeScene(10, 1);
-  RelativePoseOptions o;
-  o.estimator = "poselib";
-  EXPECT_THROW(EstimateRelativePose(s.points0, s.points1, s.K0, s.K1, o), Error);
+  EXPECT_THROW(ParseRobustEstimator("poselib"), Error);
+  EXPECT_EQ(ParseRobustEstimator("magsac"), RobustEstimator::kMagsac);
+  EXPECT_EQ(RobustEstimatorName(ParseRobustEstimator("opencv")), "opencv");
 }
 
 }  // namespace

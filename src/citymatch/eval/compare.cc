@@ -182,18 +182,6 @@ bool LookupAtThreshold(const json& record, const std::string& key, double th, do
 
 }  // namespace
 
-std::string BenchmarkName(Benchmark benchmark) {
-  switch (benchmark) {
-    case Benchmark::kTum:
-      return "tum";
-    case Benchmark::kHpatches:
-      return "hpatches";
-    case Benchmark::kMegadepth1500:
-      return "megadepth1500";
-  }
-  return "unknown";
-}
-
 const BenchmarkSpec& GetBenchmarkSpec(Benchmark benchmark) {
   for (const BenchmarkSpec& s : Specs()) {
     if (s.benchmark == benchmark) return s;

@@ -4,12 +4,9 @@
 #include <string>
 #include <vector>
 
+#include "citymatch/core/benchmark.h"
+
 namespace citymatch {
-
-enum class Benchmark { kTum, kHpatches, kMegadepth1500 };
-
-// "tum", "hpatches", "megadepth1500".
-std::string BenchmarkName(Benchmark benchmark);
 
 // What a comparison shows for one benchmark. The key tables live here so
 // they can follow the runners' record layouts in one place.

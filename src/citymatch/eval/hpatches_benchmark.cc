@@ -14,8 +14,8 @@
 #include "citymatch/estimation/homography.h"
 #include "citymatch/eval/metrics.h"
 #include "citymatch/eval/text_table.h"
-#include "citymatch/eval/pair_runner.h"
-#include "citymatch/nn/weights.h"
+#include "citymatch/core/hash.h"
+#include "citymatch/eval/record_util.h"
 #include "citymatch/image/image.h"
 
 namespace citymatch {
@@ -26,17 +26,6 @@ using nlohmann::json;
 constexpr double kInf = std::numeric_limits<double>::infinity();
 const std::vector<double> kAucThresholds = {1, 3, 5};
 
-// JSON has no infinity: failures are stored as null and read back as +inf.
-json Finite(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
-double NumberOr(const json& j, const std::string& key, double fallback) {
-  return j.contains(key) && j[key].is_number() ? j[key].get<double>() : fallback;
-}
-
-std::string FormatThreshold(double t) {
-  std::ostringstream ss;
-  ss << t;
-  return ss.str();
-}
 
 }  // namespace
 
@@ -45,12 +34,29 @@ const std::vector<double>& HPatchesSweepThresholds() {
   return kThresholds;
 }
 
-Eigen::Matrix3d ResizeHomography(const Eigen::Matrix3d& image1_from_image0, double scale0_x,
-                                 double scale0_y, double scale1_x, double scale1_y) {
-  const Eigen::Matrix3d s0 = Eigen::Vector3d(scale0_x, scale0_y, 1.0).asDiagonal();
-  const Eigen::Matrix3d s1 = Eigen::Vector3d(scale1_x, scale1_y, 1.0).asDiagonal();
-  return s1 * image1_from_image0 * s0.inverse();
+namespace {
+
+// The matches of a pair in image-0 keypoint order (glue-factory holds them
+// as matches0 and extracts them in that order; RANSAC's sampling depends on
+// it), in the resized images' pixels.
+void OrderedPoints(const PairMatches& pm, std::vector<size_t>* order,
+                   std::vector<Eigen::Vector2d>* pts0, std::vector<Eigen::Vector2d>* pts1) {
+  order->resize(pm.matches.size());
+  for (size_t k = 0; k < order->size(); ++k) (*order)[k] = k;
+  std::stable_sort(order->begin(), order->end(),
+                   [&](size_t a, size_t b) { return pm.matches[a].i0 < pm.matches[b].i0; });
+  for (size_t k : *order) {
+    const Match& m = pm.matches[k];
+    if (m.i0 < 0 || m.i1 < 0 || m.i0 >= static_cast<int>(pm.keypoints0.size()) ||
+        m.i1 >= static_cast<int>(pm.keypoints1.size())) {
+      ThrowError("a match index is out of range of the keypoints");
+    }
+    pts0->push_back(ToResizedResolution(pm.keypoints0[m.i0], pm.scale0_x, pm.scale0_y));
+    pts1->push_back(ToResizedResolution(pm.keypoints1[m.i1], pm.scale1_x, pm.scale1_y));
+  }
 }
+
+}  // namespace
 
 json EvaluateHPatchesPair(const PairMatches& pm, const Eigen::Matrix3d& query_from_reference,
                           int width0, int height0, const HPatchesPairOptions& options) {
@@ -60,25 +66,13 @@ json EvaluateHPatchesPair(const PairMatches& pm, const Eigen::Matrix3d& query_fr
   const int resized_w0 = static_cast<int>(std::lround(width0 * pm.scale0_x));
   const int resized_h0 = static_cast<int>(std::lround(height0 * pm.scale0_y));
 
-  // glue-factory holds matches as matches0 (one per keypoint of image 0)
-  // and extracts them in keypoint order; RANSAC's sampling depends on the
-  // order, so the same order keeps the estimates identical.
-  Matches ordered = pm.matches;
-  std::stable_sort(ordered.begin(), ordered.end(),
-                   [](const Match& a, const Match& b) { return a.i0 < b.i0; });
+  std::vector<size_t> order;
   std::vector<Eigen::Vector2d> pts0, pts1;
+  OrderedPoints(pm, &order, &pts0, &pts1);
   std::vector<double> weights, errors;
-  pts0.reserve(ordered.size());
-  pts1.reserve(ordered.size());
-  for (const Match& m : ordered) {
-    if (m.i0 < 0 || m.i1 < 0 || m.i0 >= static_cast<int>(pm.keypoints0.size()) ||
-        m.i1 >= static_cast<int>(pm.keypoints1.size())) {
-      ThrowError("a match index is out of range of the keypoints");
-    }
-    pts0.push_back(ToResizedResolution(pm.keypoints0[m.i0], pm.scale0_x, pm.scale0_y));
-    pts1.push_back(ToResizedResolution(pm.keypoints1[m.i1], pm.scale1_x, pm.scale1_y));
-    weights.push_back(m.score);
-    errors.push_back(SymmetricHomographyError(h_gt, pts0.back(), pts1.back()));
+  for (size_t k = 0; k < order.size(); ++k) {
+    weights.push_back(pm.matches[order[k]].score);
+    errors.push_back(SymmetricHomographyError(h_gt, pts0[k], pts1[k]));
   }
 
   json rec;
@@ -91,19 +85,19 @@ json EvaluateHPatchesPair(const PairMatches& pm, const Eigen::Matrix3d& query_fr
   rec["image0_size"] = {resized_w0, resized_h0};
 
   const HomographyReport dlt = EstimateHomographyDlt(pts0, pts1, weights);
-  rec["H_error_dlt"] = Finite(
+  rec["H_error_dlt"] = FiniteOrNull(
       dlt.success ? HomographyCornerError(dlt.image1_from_image0, h_gt, resized_w0, resized_h0)
                   : kInf);
 
   json ransac = json::object();
   for (double th : options.thresholds) {
     HomographyOptions ho;
-    ho.estimator = options.estimator;
-    ho.ransac_threshold = th;
+    ho.ransac.estimator = options.estimator;
+    ho.ransac.max_error = th;
     const HomographyReport r = EstimateHomographyRobust(pts0, pts1, ho);
     json t;
     t["H_error_ransac"] =
-        Finite(r.success ? HomographyCornerError(r.image1_from_image0, h_gt, resized_w0, resized_h0)
+        FiniteOrNull(r.success ? HomographyCornerError(r.image1_from_image0, h_gt, resized_w0, resized_h0)
                          : kInf);
     t["ransac_inl"] = r.num_inliers;
     t["ransac_inl%"] = static_cast<double>(r.num_inliers) / std::max<size_t>(pm.matches.size(), 1);
@@ -207,8 +201,8 @@ json SummarizeHPatches(const std::vector<json>& records, const std::vector<doubl
   s["mnum_matches"] = Median(matches);
   s["mransac_inl"] = Median(inl);
   s["mransac_inl%"] = Median(inl_ratio);
-  s["mH_error_ransac"] = Finite(Median(ransac_err));
-  s["mH_error_dlt"] = Finite(Median(dlt));
+  s["mH_error_ransac"] = FiniteOrNull(Median(ransac_err));
+  s["mH_error_dlt"] = FiniteOrNull(Median(dlt));
   s["time_per_pair_s"] = Mean(time);
   if (thresholds.size() > 1) {
     json sweep = json::object();
@@ -222,163 +216,101 @@ json SummarizeHPatches(const std::vector<json>& records, const std::vector<doubl
 
 namespace {
 
-MethodOptions HPatchesMethodOptions(const HPatchesEvalOptions& options) {
-  MethodOptions method_options;
-  method_options.resize = options.resize;
-  method_options.resize_side = ResizeSide::kShort;
-  method_options.max_keypoints = options.max_keypoints;
-  method_options.settings = options.method_settings;
-  method_options.black_white_mask = false;
-  return method_options;
-}
-
-}  // namespace
-
-std::vector<PairPicture> HPatchesPairPictures(const HPatchesEvalOptions& options, int n,
-                                              double th) {
-  const std::vector<HPatchesPair> pairs = ListHPatchesPairs(options.data_dir, options.subset);
-  const MethodOptions method_options = HPatchesMethodOptions(options);
-  const std::unique_ptr<Method> method = CreateMethod(options.method, method_options);
-  FeatureCache cache(options.cache_dir,
-                     MethodConfigString(options.method, method_options));
-  std::vector<PairPicture> out;
-  for (int i = 0; i < std::min<int>(n, pairs.size()); ++i) {
-    const HPatchesPair& pair = pairs[i];
-    PairPicture pic;
-    pic.image0 = pair.image0_path;
-    pic.image1 = pair.image1_path;
-    pic.matches = MatchImagePair(*method, cache, pair.image0_path, pair.image1_path);
-    const PairMatches& pm = pic.matches;
-    // The estimate sees the matches in image-0 keypoint order, as in the
-    // evaluation, so the inliers are those of the reported estimate.
-    std::vector<size_t> order(pm.matches.size());
-    for (size_t k = 0; k < order.size(); ++k) order[k] = k;
-    std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) {
-      return pm.matches[a].i0 < pm.matches[b].i0;
-    });
-    std::vector<Eigen::Vector2d> pts0, pts1;
-    for (size_t k : order) {
-      const Match& m = pm.matches[k];
-      pts0.push_back(ToResizedResolution(pm.keypoints0[m.i0], pm.scale0_x, pm.scale0_y));
-      pts1.push_back(ToResizedResolution(pm.keypoints1[m.i1], pm.scale1_x, pm.scale1_y));
+class HPatchesProtocol : public Protocol {
+ public:
+  explicit HPatchesProtocol(const HPatchesEvalOptions& options) : options_(options) {
+    if (!(options.ransac_th > 0) && options.ransac_th != -1) {
+      ThrowError("--ransac-th must be > 0, or -1 for the sweep; got " +
+                 FormatThreshold(options.ransac_th));
     }
-    HomographyOptions ho;
-    ho.estimator = options.estimator;
-    ho.ransac_threshold = th;
-    const HomographyReport r = EstimateHomographyRobust(pts0, pts1, ho);
-    pic.inlier.assign(pm.matches.size(), false);
-    for (size_t k = 0; k < order.size() && k < r.inlier_mask.size(); ++k) {
-      pic.inlier[order[k]] = r.inlier_mask[k] != 0;
+    pair_options_.estimator = ParseRobustEstimator(options.estimator);
+    pair_options_.thresholds = options.ransac_th == -1 ? HPatchesSweepThresholds()
+                                                       : std::vector<double>{options.ransac_th};
+    pairs_ = ListHPatchesPairs(options.data_dir, options.subset);
+    if (options.max_pairs > 0 && static_cast<int>(pairs_.size()) > options.max_pairs) {
+      pairs_.resize(options.max_pairs);
     }
-    pic.title = options.method + "  " + pair.name();
-    pic.metric = "green: RANSAC inliers at " + FormatThreshold(th) + " px";
-    out.push_back(std::move(pic));
   }
-  return out;
-}
+  Benchmark benchmark() const override { return Benchmark::kHpatches; }
+  int NumPairs() const override { return static_cast<int>(pairs_.size()); }
 
-HPatchesEvalResult RunHPatchesEval(const HPatchesEvalOptions& options) {
-  if (!(options.ransac_th > 0) && options.ransac_th != -1) {
-    ThrowError("--ransac-th must be > 0, or -1 for the sweep; got " +
-               FormatThreshold(options.ransac_th));
-  }
-  if (options.estimator != "opencv" && options.estimator != "magsac") {
-    ThrowError("--estimator must be 'opencv' or 'magsac', got '" + options.estimator + "'");
-  }
-  const std::vector<HPatchesPair> pairs = ListHPatchesPairs(options.data_dir, options.subset);
-
-  const MethodOptions method_options = HPatchesMethodOptions(options);
-  const std::unique_ptr<Method> method = CreateMethod(options.method, method_options);
-  if (method->needs_ground_truth()) {
-    ThrowError("method " + options.method + " needs ground truth that HPatches does not provide");
-  }
-
-  HPatchesPairOptions pair_options;
-  pair_options.estimator = options.estimator;
-  pair_options.thresholds =
-      options.ransac_th == -1 ? HPatchesSweepThresholds() : std::vector<double>{options.ransac_th};
-
-  // Everything that determines a record; the GT enters through the file
-  // list and the homography values.
-  const std::string method_config = MethodConfigString(options.method, method_options);
-  std::ostringstream config;
-  config << "benchmark=hpatches|" << method_config << "|estimator=" << options.estimator
-         << "|thresholds=";
-  for (double t : pair_options.thresholds) config << FormatThreshold(t) << ",";
-  config << "|subset=" << (options.subset.empty() ? "all" : options.subset);
-  {
+  // The GT enters through the file list and the homography values.
+  std::string RecordConfig() const override {
+    std::ostringstream config;
+    config << "estimator=" << options_.estimator << "|thresholds=";
+    for (double t : pair_options_.thresholds) config << FormatThreshold(t) << ",";
+    config << "|subset=" << (options_.subset.empty() ? "all" : options_.subset);
     std::ostringstream list;
     list.precision(17);
-    for (const HPatchesPair& p : pairs) {
+    for (const HPatchesPair& p : pairs_) {
       list << p.name() << ":";
       for (int i = 0; i < 9; ++i) list << p.query_from_reference(i / 3, i % 3) << " ";
       list << "\n";
     }
-    config << "|pairs=" << pairs.size() << ":" << HashHex(list.str());
+    config << "|pairs=" << pairs_.size() << ":" << HashHex(list.str());
+    return config.str();
   }
 
-  FeatureCache cache(options.cache_dir,
-                     method_config);
-  auto evaluate = [&](int i) -> json {
-    const HPatchesPair& pair = pairs[i];
-    const PairMatches pm = MatchImagePair(*method, cache, pair.image0_path, pair.image1_path);
-    const int width0 = pm.width0, height0 = pm.height0;
+  json EvaluatePair(int i, const MatchContext& matcher) const override {
+    const HPatchesPair& pair = pairs_[i];
+    const PairMatches pm = matcher.Match(pair.image0_path, pair.image1_path);
     json rec;
     rec["index"] = i;
     rec["name"] = pair.name();
     rec["sequence"] = pair.sequence;
     rec["query"] = pair.query;
-    const json metrics =
-        EvaluateHPatchesPair(pm, pair.query_from_reference, width0, height0, pair_options);
-    rec.update(metrics);
+    rec.update(EvaluateHPatchesPair(pm, pair.query_from_reference, pm.width0, pm.height0,
+                                    pair_options_));
     return rec;
-  };
-
-  PairRunnerOptions runner;
-  runner.label = "eval hpatches " + options.method;
-  runner.out_dir = options.out_dir;
-  runner.config = config.str();
-  runner.jobs = options.jobs;
-  runner.overwrite = options.overwrite;
-  runner.progress = options.progress;
-  HPatchesEvalResult result;
-  result.pairs = RunPairs(static_cast<int>(pairs.size()), evaluate, runner);
-
-  const json summary = SummarizeHPatches(result.pairs, pair_options.thresholds);
-  json ordered;
-  ordered["method"] = options.method;
-  AddWeightsProvenance(options.method, options.method_settings, &ordered);
-  ordered["estimator"] = options.estimator;
-  for (const std::string& key : HPatchesSummaryKeys()) {
-    if (summary.contains(key) && !ordered.contains(key)) ordered[key] = summary[key];
   }
-  for (auto it = summary.begin(); it != summary.end(); ++it) {
-    if (!ordered.contains(it.key())) ordered[it.key()] = it.value();
+
+  ProtocolSummary Summarize(const std::vector<json>& records) const override {
+    ProtocolSummary out;
+    out.summary = SummarizeHPatches(records, pair_options_.thresholds);
+    out.summary["estimator"] = options_.estimator;
+    out.summary["ransac_thresholds"] = pair_options_.thresholds;
+    out.summary["subset"] = options_.subset.empty() ? "all" : options_.subset;
+    out.pairs = records;
+    return out;
   }
-  ordered["ransac_thresholds"] = pair_options.thresholds;
-  ordered["subset"] = options.subset.empty() ? "all" : options.subset;
-  ordered["resize"] = options.resize;
-  ordered["max_keypoints"] = options.max_keypoints;
-  if (!options.method_settings.empty()) ordered["settings"] = options.method_settings;
-  {
-    std::vector<double> te, tm;
-    for (const json& p : result.pairs) {
-      te.push_back(NumberOr(p, "time_extract_s", 0));
-      tm.push_back(NumberOr(p, "time_match_s", 0));
+
+  // The estimate sees the matches in image-0 keypoint order, as in the
+  // evaluation, so the inliers are those of the reported estimate.
+  PairPicture Picture(int i, const json& /*record*/, const json& summary,
+                      const MatchContext& matcher) const override {
+    const HPatchesPair& pair = pairs_[i];
+    const double th = ReportedThreshold(summary);
+    PairPicture pic;
+    pic.image0 = pair.image0_path;
+    pic.image1 = pair.image1_path;
+    pic.matches = matcher.Match(pair.image0_path, pair.image1_path);
+    std::vector<size_t> order;
+    std::vector<Eigen::Vector2d> pts0, pts1;
+    OrderedPoints(pic.matches, &order, &pts0, &pts1);
+    HomographyOptions ho;
+    ho.ransac.estimator = pair_options_.estimator;
+    ho.ransac.max_error = th;
+    const HomographyReport r = EstimateHomographyRobust(pts0, pts1, ho);
+    pic.inlier.assign(pic.matches.matches.size(), false);
+    for (size_t k = 0; k < order.size() && k < r.inlier_mask.size(); ++k) {
+      pic.inlier[order[k]] = r.inlier_mask[k] != 0;
     }
-    ordered["time_extract_per_pair_s"] = Mean(te);
-    ordered["time_match_per_pair_s"] = Mean(tm);
+    pic.title = options_.method + "  " + pair.name();
+    pic.metric = "green: RANSAC inliers at " + FormatThreshold(th) + " px";
+    return pic;
   }
-  result.summary = ordered;
 
-  if (!options.out_dir.empty()) {
-    CreateDirectories(options.out_dir);
-    std::string lines;
-    for (const json& p : result.pairs) lines += p.dump() + "\n";
-    WriteFileAtomic(JoinPath(options.out_dir, "pairs.jsonl"), lines);
-    WriteFileAtomic(JoinPath(options.out_dir, "summary.json"), ordered.dump(2) + "\n");
-  }
-  return result;
+ private:
+  HPatchesEvalOptions options_;
+  HPatchesPairOptions pair_options_;
+  std::vector<HPatchesPair> pairs_;
+};
+
+}  // namespace
+
+EvalResult RunHPatchesEval(const HPatchesEvalOptions& options) {
+  const HPatchesProtocol protocol(options);
+  return RunEval(protocol, options);
 }
 
 std::string FormatHPatchesTable(const std::vector<json>& summaries) {

@@ -2,50 +2,30 @@
 
 #include <Eigen/Core>
 #include <nlohmann/json.hpp>
-
-#include "citymatch/eval/pair_runner.h"
 #include <string>
 #include <vector>
 
-#include "citymatch/matching/method.h"
+#include "citymatch/estimation/ransac.h"
+#include "citymatch/eval/benchmark_runner.h"
+#include "citymatch/geometry/homography_math.h"
 
 namespace citymatch {
 
 // The RANSAC thresholds swept when --ransac-th is -1 (glue-factory's list).
 const std::vector<double>& HPatchesSweepThresholds();
 
-struct HPatchesEvalOptions {
-  // On-disk feature and match cache shared across runs (the CLI passes
-  // DefaultFeatureCacheDir()); empty: memory only.
-  std::string cache_dir;
-  std::string data_dir;  // holds hpatches-sequences-release/ (or is it)
-  std::string method;
+// The HPatches protocol (PROTOCOLS.md) on the common EvalOptions; the
+// resize (short side 480 px), the 1024-keypoint budget and the absence of a
+// mask come from ProtocolMethodOptions.
+struct HPatchesEvalOptions : EvalOptions {
   std::string subset;                // "", "i" or "v"
-  std::string out_dir;               // empty: write nothing, no resume
   double ransac_th = -1.0;           // -1: sweep HPatchesSweepThresholds(), report the best
   std::string estimator = "opencv";  // "opencv" (RANSAC) or "magsac" (USAC_MAGSAC)
-  int jobs = 0;                      // <= 0: number of cores
-  bool overwrite = false;            // recompute stored records
-  bool progress = true;
-  // PROTOCOLS.md: short side 480 px, 1024 keypoints, no black/white mask.
-  int resize = 480;
-  int max_keypoints = 1024;
-  std::map<std::string, std::string> method_settings;  // --set KEY=VALUE
 };
-
-struct HPatchesEvalResult {
-  nlohmann::json summary;             // the keys of summary.json
-  std::vector<nlohmann::json> pairs;  // one record per pair (pairs.jsonl)
-};
-
-// S1 H S0^-1 with S = diag(scale_x, scale_y, 1): the GT homography between
-// the resized images, exactly as glue-factory corrects it.
-Eigen::Matrix3d ResizeHomography(const Eigen::Matrix3d& image1_from_image0, double scale0_x,
-                                 double scale0_y, double scale1_x, double scale1_y);
 
 struct HPatchesPairOptions {
   std::vector<double> thresholds = {3.0};  // one robust estimate per threshold
-  std::string estimator = "opencv";
+  RobustEstimator estimator = RobustEstimator::kRansac;
 };
 
 // The per-pair metrics of one pair from the method's matches (keypoints in
@@ -77,16 +57,10 @@ nlohmann::json SummarizeHPatches(const std::vector<nlohmann::json>& records,
 // The summary keys in their report order.
 const std::vector<std::string>& HPatchesSummaryKeys();
 
-// Evaluates a method on HPatches (PROTOCOLS.md) with RunPairs (parallel,
-// stored records, resume) and a FeatureCache (image 1 of a sequence is
-// extracted once for its five pairs). Writes OUT/summary.json and
-// OUT/pairs.jsonl atomically when out_dir is set.
-HPatchesEvalResult RunHPatchesEval(const HPatchesEvalOptions& options);
-
-// Match pictures of the first n pairs: the matches of the run (features
-// from OUT/features) with the RANSAC inliers at threshold th in green.
-std::vector<PairPicture> HPatchesPairPictures(const HPatchesEvalOptions& options, int n,
-                                              double th);
+// Evaluates a method on HPatches with RunEval (image 1 of a sequence is
+// extracted once for its five pairs; pictures show the RANSAC inliers at
+// the reported threshold in green).
+EvalResult RunHPatchesEval(const HPatchesEvalOptions& options);
 
 // A text table, one row per summary (values rounded to 4 decimals here only).
 std::string FormatHPatchesTable(const std::vector<nlohmann::json>& summaries);

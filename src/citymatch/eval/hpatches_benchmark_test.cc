@@ -273,7 +273,7 @@ TEST(HPatchesBenchmark, DumpGraffitiMatchesForReference) {
 // eval_poses) run on our matches by scripts/fixtures/hpatches_reference.py.
 TEST(HPatchesBenchmark, MatchesGlueFactoryReferenceOnGraffiti) {
   const json ref = json::parse(ReadFile(kReferenceFixture));
-  const HPatchesEvalResult ours = RunHPatchesEval(GraffitiOptions());
+  const EvalResult ours = RunHPatchesEval(GraffitiOptions());
   ASSERT_EQ(ours.pairs.size(), ref["pairs"].size());
   for (size_t i = 0; i < ours.pairs.size(); ++i) {
     const json& o = ours.pairs[i];
@@ -336,7 +336,7 @@ TEST(HPatchesBenchmark, ResumeAfterLostAndCorruptRecords) {
   HPatchesEvalOptions o = GraffitiOptions();
   o.out_dir = dir.path();
   o.cache_dir = JoinPath(dir.path(), "features");
-  const HPatchesEvalResult first = RunHPatchesEval(o);
+  const EvalResult first = RunHPatchesEval(o);
   ASSERT_TRUE(FileExists(JoinPath(dir.path(), "summary.json")));
   ASSERT_TRUE(FileExists(JoinPath(dir.path(), "pairs.jsonl")));
   const json stored = json::parse(ReadFile(JoinPath(dir.path(), "summary.json")));
@@ -359,7 +359,7 @@ TEST(HPatchesBenchmark, ResumeAfterLostAndCorruptRecords) {
   WriteFileAtomic(record_files[1].string(), "{\"_config\": \"trunc");
   fs::remove(feature_files[2]);
 
-  const HPatchesEvalResult second = RunHPatchesEval(o);
+  const EvalResult second = RunHPatchesEval(o);
   EXPECT_EQ(WithoutTimes(second.summary), WithoutTimes(first.summary));
   for (size_t i = 0; i < first.pairs.size(); ++i) {
     EXPECT_EQ(WithoutTimes(second.pairs[i]), WithoutTimes(first.pairs[i])) << i;
@@ -370,9 +370,9 @@ TEST(HPatchesBenchmark, JobsDoNotChangeRecords) {
   HPatchesEvalOptions o = GraffitiOptions();
   o.ransac_th = 2.0;
   o.jobs = 1;
-  const HPatchesEvalResult one = RunHPatchesEval(o);
+  const EvalResult one = RunHPatchesEval(o);
   o.jobs = 2;
-  const HPatchesEvalResult two = RunHPatchesEval(o);
+  const EvalResult two = RunHPatchesEval(o);
   ASSERT_EQ(one.pairs.size(), two.pairs.size());
   for (size_t i = 0; i < one.pairs.size(); ++i) {
     EXPECT_EQ(WithoutTimes(one.pairs[i]), WithoutTimes(two.pairs[i])) << i;

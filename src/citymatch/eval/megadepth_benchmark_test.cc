@@ -1,4 +1,5 @@
 #include "citymatch/eval/megadepth_benchmark.h"
+#include "citymatch/eval/record_util.h"
 
 #include <gtest/gtest.h>
 #include <unistd.h>
@@ -115,7 +116,7 @@ TEST(EvaluateMegaDepthPair, ExactMatchesGiveZeroErrorsAtEveryThreshold) {
   Eigen::Matrix3d K0, K1;
   Rigid3d pose;
   const PairMatches pm = SyntheticPair(80, &K0, &K1, &pose, /*scale=*/1.0);
-  const json rec = EvaluateMegaDepthPair(pm, K0, K1, pose, RelativePoseSweepThresholds(), "opencv");
+  const json rec = EvaluateMegaDepthPair(pm, K0, K1, pose, RelativePoseSweepThresholds(), RobustEstimator::kRansac);
   EXPECT_EQ(rec["num_matches"], 80);
   EXPECT_DOUBLE_EQ(rec["num_keypoints"].get<double>(), 80.5);
   EXPECT_DOUBLE_EQ(rec["epi_prec@1e-4"].get<double>(), 1.0);
@@ -139,10 +140,10 @@ TEST(EvaluateMegaDepthPair, ScalesKWithoutTheHalfPixelShiftAsTheReference) {
   Eigen::Matrix3d K0, K1;
   Rigid3d pose;
   const PairMatches shifted = SyntheticPair(80, &K0, &K1, &pose, 2.5, -0.3);
-  const json a = EvaluateMegaDepthPair(shifted, K0, K1, pose, {1.0}, "opencv");
+  const json a = EvaluateMegaDepthPair(shifted, K0, K1, pose, {1.0}, RobustEstimator::kRansac);
   EXPECT_LT(a["poses"]["1"]["rel_pose_error"].get<double>(), 1e-3);
   const PairMatches plain = SyntheticPair(80, &K0, &K1, &pose, 2.5, 0.0);
-  const json b = EvaluateMegaDepthPair(plain, K0, K1, pose, {1.0}, "opencv");
+  const json b = EvaluateMegaDepthPair(plain, K0, K1, pose, {1.0}, RobustEstimator::kRansac);
   EXPECT_GT(b["poses"]["1"]["rel_pose_error"].get<double>(), 1e-3);
   EXPECT_LT(b["poses"]["1"]["rel_pose_error"].get<double>(), 0.1);
 }
@@ -154,7 +155,7 @@ TEST(EvaluateMegaDepthPair, KeypointsAreEvaluatedInTheResizedFrame) {
   Rigid3d pose;
   PairMatches pm = SyntheticPair(30, &K0, &K1, &pose);
   pm.scale1_x = 2.0;  // anisotropic: x of image 1 scaled differently
-  const json rec = EvaluateMegaDepthPair(pm, K0, K1, pose, {1.0}, "opencv");
+  const json rec = EvaluateMegaDepthPair(pm, K0, K1, pose, {1.0}, RobustEstimator::kRansac);
   EXPECT_DOUBLE_EQ(rec["epi_prec@1e-4"].get<double>(), 1.0);
 }
 
@@ -164,7 +165,7 @@ TEST(EvaluateMegaDepthPair, NoMatchesIsAFailureNotACrash) {
   PairMatches pm = SyntheticPair(3, &K0, &K1, &pose);
   for (const std::vector<Match>& matches : {std::vector<Match>{}, pm.matches}) {
     pm.matches = matches;
-    const json rec = EvaluateMegaDepthPair(pm, K0, K1, pose, {0.5, 1.0}, "magsac");
+    const json rec = EvaluateMegaDepthPair(pm, K0, K1, pose, {0.5, 1.0}, RobustEstimator::kMagsac);
     EXPECT_DOUBLE_EQ(rec["epi_prec@1e-4"].get<double>(), matches.empty() ? 0.0 : 1.0);
     const json& p = rec["poses"]["0.5"];
     EXPECT_FALSE(p["success"].get<bool>());
@@ -265,7 +266,7 @@ MegaDepthEvalOptions WithResize(int resize) {
 const std::vector<PairMatches>& TempleMatches() {
   static const std::vector<PairMatches> kMatches = [] {
     const CalibratedPairsDataset d = LoadCalibratedPairs(kTempleRoot);
-    const std::unique_ptr<Method> method = CreateMethod("sift+flann", MegaDepthMethodOptions(WithResize(1600)));
+    const std::unique_ptr<Method> method = CreateMethod("sift+flann", EvalMethodOptions(WithResize(1600), Benchmark::kMegadepth1500));
     FeatureCache cache("", "test");
     std::vector<PairMatches> out;
     for (const CalibratedPair& p : d.pairs) {
@@ -343,7 +344,7 @@ TEST(MegaDepthParity, TempleSummaryMatchesGlueFactory) {
   for (size_t i = 0; i < all.size(); ++i) {
     const CalibratedPair& p = d.pairs[i];
     records.push_back(
-        EvaluateMegaDepthPair(all[i], p.K0, p.K1, p.cam1_from_cam0, thresholds, "opencv"));
+        EvaluateMegaDepthPair(all[i], p.K0, p.K1, p.cam1_from_cam0, thresholds, RobustEstimator::kRansac));
     const json& rp = ref["pairs"][i];
     const json& rec = records.back();
     ASSERT_EQ(rp["name0"], p.name0);
@@ -354,7 +355,7 @@ TEST(MegaDepthParity, TempleSummaryMatchesGlueFactory) {
       EXPECT_NEAR(rec[k].get<double>(), rp[k].get<double>(), 1e-6) << "pair " << i << " " << k;
     }
     for (double th : thresholds) {
-      const std::string key = FormatMegaDepthThreshold(th);
+      const std::string key = FormatThreshold(th);
       const json& ours = rec["poses"][key];
       const json& theirs = rp["poses"][key];
       ++compared;
@@ -409,7 +410,7 @@ TEST(MegaDepthParity, TempleSummaryMatchesGlueFactory) {
 TEST(MegaDepthParity, TemplePairOneGroundTruthExplainsSiftMatches) {
   const CalibratedPairsDataset d = LoadCalibratedPairs(kTempleRoot);
   const CalibratedPair& p = d.pairs[0];
-  const std::unique_ptr<Method> method = CreateMethod("sift+flann", MegaDepthMethodOptions(WithResize(0)));
+  const std::unique_ptr<Method> method = CreateMethod("sift+flann", EvalMethodOptions(WithResize(0), Benchmark::kMegadepth1500));
   const PairMatches pm = method->MatchPair(LoadImageRGB(d.ImagePath(p.name0)),
                                            LoadImageRGB(d.ImagePath(p.name1)), nullptr);
   auto median_px = [&](const Rigid3d& pose) {
@@ -448,10 +449,10 @@ TEST(RunMegaDepthEval, JobsDoNotChangeRecordsAndOutputsAreWritten) {
   o.max_pairs = 4;
   o.progress = false;
   o.jobs = 1;
-  const MegaDepthEvalResult one = RunMegaDepthEval(o);
+  const EvalResult one = RunMegaDepthEval(o);
   o.jobs = 2;
   o.out_dir = TempPath("out");
-  const MegaDepthEvalResult two = RunMegaDepthEval(o);
+  const EvalResult two = RunMegaDepthEval(o);
   ASSERT_EQ(one.pairs.size(), 4u);
   ASSERT_EQ(two.pairs.size(), 4u);
   for (size_t i = 0; i < 4; ++i) {
@@ -459,13 +460,13 @@ TEST(RunMegaDepthEval, JobsDoNotChangeRecordsAndOutputsAreWritten) {
   }
   EXPECT_EQ(one.summary["rel_pose_error@5deg"], two.summary["rel_pose_error@5deg"]);
   EXPECT_EQ(two.summary["method"], "sift+flann");
-  EXPECT_EQ(two.summary["estimator"], "opencv");
+  EXPECT_EQ(two.summary["estimator"], RobustEstimator::kRansac);
   EXPECT_DOUBLE_EQ(two.summary["ransac_th"].get<double>(), -1.0);
   const json written = json::parse(ReadFile(JoinPath(o.out_dir, "summary.json")));
   EXPECT_EQ(written["num_pairs"], 4);
   EXPECT_EQ(SplitLines(ReadFile(JoinPath(o.out_dir, "pairs.jsonl"))).size(), 4u);
   // A rerun resumes from the stored records.
-  const MegaDepthEvalResult again = RunMegaDepthEval(o);
+  const EvalResult again = RunMegaDepthEval(o);
   EXPECT_EQ(again.pairs[0], two.pairs[0]);
   std::error_code ec;
   fs::remove_all(o.out_dir, ec);

@@ -1,24 +1,18 @@
 #include "citymatch/eval/tum_benchmark.h"
 
 #include <cmath>
-#include <cstdlib>
-#include <mutex>
 #include <cstdio>
 #include <limits>
 #include <map>
-#include <sstream>
 
 #include "citymatch/core/error.h"
-#include "citymatch/core/file_util.h"
+#include "citymatch/core/hash.h"
 #include "citymatch/core/log.h"
-#include "citymatch/core/progress.h"
-#include "citymatch/core/timer.h"
 #include "citymatch/datasets/tum_facade.h"
 #include "citymatch/estimation/absolute_pose.h"
 #include "citymatch/eval/metrics.h"
+#include "citymatch/eval/record_util.h"
 #include "citymatch/eval/text_table.h"
-#include "citymatch/eval/pair_runner.h"
-#include "citymatch/nn/weights.h"
 #include "citymatch/image/image.h"
 
 namespace citymatch {
@@ -30,19 +24,6 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 const std::vector<double> kPrecisionThresholds = {5, 10, 30};
 const std::vector<double> kRotationThresholds = {1, 3, 10};
 const std::vector<double> kTranslationThresholds = {0.5, 1, 5};
-
-// JSON has no infinity: failed pairs store null, read back as +inf.
-json Finite(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
-double ValueOr(const json& j, const char* key, double fallback) {
-  return j.contains(key) && j[key].is_number() ? j[key].get<double>() : fallback;
-}
-
-std::string FormatThreshold(double t) {
-  std::ostringstream ss;
-  ss << t;
-  return ss.str();
-}
-
 
 }  // namespace
 
@@ -67,18 +48,18 @@ json SummarizeTum(const std::vector<std::vector<json>>& per_threshold,
     std::vector<double> rot, trans, center, success, inl, inl_final, inl_ratio, kps, matches, time;
     std::map<double, std::vector<double>> prec;
     for (const json& p : pairs) {
-      rot.push_back(ValueOr(p, "abs_pose_error_R", kInf));
-      trans.push_back(ValueOr(p, "abs_pose_error_t", kInf));
-      center.push_back(ValueOr(p, "center_error", kInf));
+      rot.push_back(NumberOr(p, "abs_pose_error_R", kInf));
+      trans.push_back(NumberOr(p, "abs_pose_error_t", kInf));
+      center.push_back(NumberOr(p, "center_error", kInf));
       success.push_back(p.value("ransac_success", false) ? 1.0 : 0.0);
-      inl.push_back(ValueOr(p, "ransac_inl", 0));
-      inl_final.push_back(ValueOr(p, "ransac_inl_final", 0));
-      inl_ratio.push_back(ValueOr(p, "ransac_inl%", 0));
-      kps.push_back(ValueOr(p, "num_keypoints", 0));
-      matches.push_back(ValueOr(p, "num_matches", 0));
-      time.push_back(ValueOr(p, "time_s", 0));
+      inl.push_back(NumberOr(p, "ransac_inl", 0));
+      inl_final.push_back(NumberOr(p, "ransac_inl_final", 0));
+      inl_ratio.push_back(NumberOr(p, "ransac_inl%", 0));
+      kps.push_back(NumberOr(p, "num_keypoints", 0));
+      matches.push_back(NumberOr(p, "num_matches", 0));
+      time.push_back(NumberOr(p, "time_s", 0));
       for (double t : kPrecisionThresholds) {
-        prec[t].push_back(ValueOr(p, ("prec@" + FormatThreshold(t) + "px").c_str(), 0));
+        prec[t].push_back(NumberOr(p, "prec@" + FormatThreshold(t) + "px", 0));
       }
     }
     json s;
@@ -124,18 +105,44 @@ json SummarizeTum(const std::vector<std::vector<json>>& per_threshold,
   return out;
 }
 
-std::string DefaultFeatureCacheDir() {
-  if (const char* env = std::getenv("CITYMATCH_CACHE")) return JoinPath(env, "features");
-  if (const char* xdg = std::getenv("XDG_CACHE_HOME")) {
-    return JoinPath(JoinPath(xdg, "citymatch"), "features");
-  }
-  if (const char* home = std::getenv("HOME")) {
-    return JoinPath(JoinPath(JoinPath(home, ".cache"), "citymatch"), "features");
-  }
-  return "";
-}
+namespace {
 
-TumEvalResult RunTumEval(const TumEvalOptions& options) {
+// The world point of every match (its texture pixel through the texture
+// mapping) and the camera pixel it was matched to.
+struct WorldMatches {
+  std::vector<Eigen::Vector2d> points2d;
+  std::vector<Eigen::Vector3d> points3d;
+};
+
+class TumProtocol : public Protocol {
+ public:
+  explicit TumProtocol(const TumEvalOptions& options);
+  Benchmark benchmark() const override { return Benchmark::kTum; }
+  int NumPairs() const override { return static_cast<int>(dataset_.pairs.size()); }
+  std::string RecordConfig() const override { return config_; }
+  // Every method runs here, the oracle (which needs the facade and the GT
+  // pose) included.
+  void CheckMethod(const Method&) const override {}
+  json EvaluatePair(int index, const MatchContext& matcher) const override;
+  ProtocolSummary Summarize(const std::vector<json>& records) const override;
+  PairPicture Picture(int index, const json& record, const json& summary,
+                      const MatchContext& matcher) const override;
+
+ private:
+  PairMatches MatchPair(int index, const MatchContext& matcher) const;
+  WorldMatches ToWorld(int index, const PairMatches& pm) const;
+  json EstimateAt(double threshold, const WorldMatches& w, const Camera& camera,
+                  const TumPair& pair, size_t num_matches) const;
+
+  TumEvalOptions options_;
+  RobustEstimator estimator_;
+  TumDataset dataset_;
+  std::map<std::string, TextureMapping> mappings_;
+  std::vector<double> thresholds_;
+  std::string config_;
+};
+
+TumProtocol::TumProtocol(const TumEvalOptions& options) : options_(options) {
   if (options.mapping != "seed" && options.mapping != "affine") {
     ThrowError("--mapping must be 'seed' or 'affine', got '" + options.mapping + "'");
   }
@@ -143,192 +150,157 @@ TumEvalResult RunTumEval(const TumEvalOptions& options) {
     ThrowError("--ransac-th must be > 0, or -1 for the sweep; got " +
                FormatThreshold(options.ransac_th));
   }
-  if (options.estimator != "opencv" && options.estimator != "magsac") {
-    ThrowError("--estimator must be 'opencv' or 'magsac', got '" + options.estimator + "'");
-  }
+  if (options.pnp_iterations < 1) ThrowError("--pnp-iterations must be >= 1");
+  estimator_ = ParseRobustEstimator(options.estimator);
   TumLoadOptions load_options;
   load_options.max_pairs = options.max_pairs;
   load_options.skip_missing_camera_images = options.skip_missing_images;
-  const TumDataset dataset = LoadTumDataset(options.data_dir, options.pairs, load_options);
-  if (!dataset.skipped_lines.empty()) {
-    LogWarning(dataset.pairs_file + ": skipped " + std::to_string(dataset.skipped_lines.size()) +
+  dataset_ = LoadTumDataset(options.data_dir, options.pairs, load_options);
+  if (!dataset_.skipped_lines.empty()) {
+    LogWarning(dataset_.pairs_file + ": skipped " + std::to_string(dataset_.skipped_lines.size()) +
                " pairs whose camera image is missing");
   }
-  if (dataset.pairs.empty()) ThrowError(dataset.pairs_file + ": no pairs to evaluate");
-
-  MethodOptions method_options;
-  method_options.resize =
-      options.resize < 0 ? ReferenceResize(options.method, "tum") : options.resize;
-  method_options.settings = options.method_settings;
-  const std::unique_ptr<Method> method = CreateMethod(options.method, method_options);
-  const std::string method_config = MethodConfigString(options.method, method_options);
-
-  std::vector<double> thresholds;
-  if (options.ransac_th == -1) {
-    thresholds = AbsolutePoseSweepThresholds();
-  } else {
-    thresholds = {options.ransac_th};
-  }
-
+  if (dataset_.pairs.empty()) ThrowError(dataset_.pairs_file + ": no pairs to evaluate");
+  thresholds_ = options.ransac_th == -1 ? AbsolutePoseSweepThresholds()
+                                        : std::vector<double>{options.ransac_th};
   // Texture mappings are fixed per face: build (and validate) them up front,
   // so a bad ring is reported with its pairs line before any work starts.
-  std::map<std::string, TextureMapping> mappings;
-  for (const TumPair& pair : dataset.pairs) {
-    const TexturedFace& face = dataset.FaceFor(pair);
-    if (mappings.count(face.name)) continue;
+  for (const TumPair& pair : dataset_.pairs) {
+    const TexturedFace& face = dataset_.FaceFor(pair);
+    if (mappings_.count(face.name)) continue;
     try {
-      mappings.emplace(face.name, options.mapping == "seed" ? TextureMapping::Seed(face)
-                                                            : TextureMapping::AffineFit(face));
+      mappings_.emplace(face.name, options.mapping == "seed" ? TextureMapping::Seed(face)
+                                                             : TextureMapping::AffineFit(face));
     } catch (const Error& e) {
-      ThrowInputError(dataset.pairs_file, pair.line, e.what());
+      ThrowInputError(dataset_.pairs_file, pair.line, e.what());
     }
   }
+  config_ = "estimator=" + options.estimator + "|mapping=" + options.mapping +
+            "|refine=" + (options.refine ? "1" : "0") +
+            "|iters=" + std::to_string(options.pnp_iterations) + "|th=";
+  for (double t : thresholds_) config_ += FormatThreshold(t) + ",";
+  std::string listing;
+  for (const TumPair& p : dataset_.pairs) listing += p.facade_path + " " + p.image_path + "\n";
+  config_ += "|pairs=" + dataset_.pairs_file + "|" + HashHex(listing);
+}
 
-  // Everything that determines a record: stored records of another
-  // configuration are never reused.
-  std::string config = "tum|" + method_config + "|estimator=" + options.estimator +
-                       "|mapping=" + options.mapping + "|refine=" + (options.refine ? "1" : "0") +
-                       "|iters=" + std::to_string(options.pnp_iterations) + "|th=";
-  for (double t : thresholds) config += FormatThreshold(t) + ",";
-  config += "|pairs=" + dataset.pairs_file + "|";
-  {
-    std::string listing;
-    for (const TumPair& p : dataset.pairs) listing += p.facade_path + " " + p.image_path + "\n";
-    config += HashHex(listing);
+PairMatches TumProtocol::MatchPair(int index, const MatchContext& matcher) const {
+  const TumPair& pair = dataset_.pairs[index];
+  const std::string facade_path = dataset_.FacadeImagePath(pair);
+  const std::string camera_path = dataset_.CameraImagePath(pair);
+  if (!matcher.method().needs_ground_truth()) return matcher.Match(facade_path, camera_path);
+  // Only the sizes are needed before matching: the oracle's ground truth is
+  // the texture mapping and the GT pose.
+  const cv::Size texture_size = ImageSizeOf(facade_path);
+  const cv::Size camera_size = ImageSizeOf(camera_path);
+  PairGroundTruth gt;
+  gt.face = &dataset_.FaceFor(pair);
+  gt.texture_width = texture_size.width;
+  gt.texture_height = texture_size.height;
+  gt.camera.K = pair.K;
+  gt.camera.width = camera_size.width;
+  gt.camera.height = camera_size.height;
+  gt.cam_from_world = pair.cam_from_world;
+  return matcher.Match(facade_path, camera_path, &gt);
+}
+
+Camera CameraOf(const TumPair& pair, const PairMatches& pm) {
+  Camera camera;
+  camera.K = pair.K;
+  camera.width = pm.width1;
+  camera.height = pm.height1;
+  return camera;
+}
+
+WorldMatches TumProtocol::ToWorld(int index, const PairMatches& pm) const {
+  const TumPair& pair = dataset_.pairs[index];
+  const TextureMapping& mapping = mappings_.at(dataset_.FaceFor(pair).name);
+  WorldMatches w;
+  for (const Match& m : pm.matches) {
+    if (m.i0 < 0 || m.i1 < 0 || m.i0 >= static_cast<int>(pm.keypoints0.size()) ||
+        m.i1 >= static_cast<int>(pm.keypoints1.size())) {
+      ThrowError("method " + options_.method + " returned a match index out of range");
+    }
+    w.points3d.push_back(mapping.WorldFromPixel(pm.keypoints0[m.i0], pm.width0, pm.height0));
+    w.points2d.push_back(pm.keypoints1[m.i1]);
   }
+  return w;
+}
 
-  // Textures are shared by many pairs: their features are extracted once
-  // (and kept on disk across runs when a cache folder is set).
-  FeatureCache cache(options.cache_dir, method_config);
+json TumProtocol::EstimateAt(double threshold, const WorldMatches& w, const Camera& camera,
+                             const TumPair& pair, size_t num_matches) const {
+  AbsolutePoseOptions pose_options;
+  pose_options.ransac.estimator = estimator_;
+  pose_options.ransac.max_error = threshold;
+  pose_options.ransac.max_iterations = options_.pnp_iterations;
+  pose_options.ransac.refine = options_.refine;
+  const AbsolutePoseReport report =
+      EstimateAbsolutePose(w.points2d, w.points3d, camera, pose_options);
+  json est;
+  est["ransac_th"] = threshold;
+  est["ransac_success"] = report.success;
+  est["ransac_inl"] = report.num_inliers;
+  est["ransac_inl_final"] = report.num_inliers_final;
+  est["ransac_inl%"] =
+      num_matches == 0 ? 0.0 : static_cast<double>(report.num_inliers) / num_matches;
+  if (!report.success) {
+    est["abs_pose_error_R"] = nullptr;
+    est["abs_pose_error_t"] = nullptr;
+    est["center_error"] = nullptr;
+    est["failure"] = report.failure;
+    return est;
+  }
+  const AbsolutePoseErrors e = ComputeAbsolutePoseErrors(
+      report.cam_from_world, report.translation_centered, report.origin, pair.cam_from_world);
+  est["abs_pose_error_R"] = FiniteOrNull(e.rotation_deg);
+  est["abs_pose_error_t"] = FiniteOrNull(e.translation);
+  est["center_error"] = FiniteOrNull(e.center);
+  const Eigen::Matrix3d& r = report.cam_from_world.rotation;
+  est["R"] = {r(0, 0), r(0, 1), r(0, 2), r(1, 0), r(1, 1), r(1, 2), r(2, 0), r(2, 1), r(2, 2)};
+  const Eigen::Vector3d& tw = report.cam_from_world.translation;
+  est["t"] = {tw.x(), tw.y(), tw.z()};
+  const Eigen::Vector3d c = report.origin - r.transpose() * report.translation_centered;
+  est["center"] = {c.x(), c.y(), c.z()};
+  return est;
+}
 
-  auto evaluate = [&](int pi) -> json {
-    const TumPair& pair = dataset.pairs[pi];
-    const std::string facade_path = dataset.FacadeImagePath(pair);
-    const std::string camera_path = dataset.CameraImagePath(pair);
-    const TexturedFace& face = dataset.FaceFor(pair);
-    const TextureMapping& mapping = mappings.at(face.name);
+json TumProtocol::EvaluatePair(int index, const MatchContext& matcher) const {
+  const TumPair& pair = dataset_.pairs[index];
+  const PairMatches pm = MatchPair(index, matcher);
+  const Camera camera = CameraOf(pair, pm);
+  const WorldMatches w = ToWorld(index, pm);
+  std::vector<double> reproj;
+  for (size_t k = 0; k < w.points3d.size(); ++k) {
+    reproj.push_back(ReprojectionError(camera, pair.cam_from_world, w.points3d[k], w.points2d[k]));
+  }
+  json rec;
+  rec["index"] = index;
+  rec["line"] = pair.line;
+  rec["facade"] = pair.facade_path;
+  rec["image"] = pair.image_path;
+  rec["num_keypoints0"] = pm.keypoints0.size();
+  rec["num_keypoints1"] = pm.keypoints1.size();
+  rec["num_keypoints"] = (pm.keypoints0.size() + pm.keypoints1.size()) / 2.0;
+  rec["num_matches"] = pm.matches.size();
+  for (double t : kPrecisionThresholds) {
+    rec["prec@" + FormatThreshold(t) + "px"] = FractionBelow(reproj, t);
+  }
+  rec["time_extract_s"] = pm.extract_seconds;
+  rec["time_match_s"] = pm.match_seconds;
+  rec["time_s"] = pm.extract_seconds + pm.match_seconds;
+  json by_threshold = json::array();
+  for (double th : thresholds_) {
+    by_threshold.push_back(EstimateAt(th, w, camera, pair, pm.matches.size()));
+  }
+  rec["by_threshold"] = std::move(by_threshold);
+  return rec;
+}
 
-    PairGroundTruth gt;
-    if (method->needs_ground_truth()) {
-      // Only the sizes are needed before matching: the oracle's ground truth
-      // is the texture mapping and the GT pose.
-      const cv::Size texture_size = ImageSizeOf(facade_path);
-      const cv::Size camera_size = ImageSizeOf(camera_path);
-      gt.face = &face;
-      gt.texture_width = texture_size.width;
-      gt.texture_height = texture_size.height;
-      gt.camera.K = pair.K;
-      gt.camera.width = camera_size.width;
-      gt.camera.height = camera_size.height;
-      gt.cam_from_world = pair.cam_from_world;
-    }
-    const PairMatches pm = MatchImagePair(*method, cache, facade_path, camera_path,
-                                          method->needs_ground_truth() ? &gt : nullptr);
-    const int texture_w = pm.width0, texture_h = pm.height0;
-    const int camera_w = pm.width1, camera_h = pm.height1;
-    Camera camera;
-    camera.K = pair.K;
-    camera.width = camera_w;
-    camera.height = camera_h;
-
-    // Matched texture pixels -> world through the texture coordinates.
-    std::vector<Eigen::Vector2d> points2d;
-    std::vector<Eigen::Vector3d> points3d;
-    std::vector<double> reproj;
-    for (const Match& m : pm.matches) {
-      if (m.i0 < 0 || m.i1 < 0 || m.i0 >= static_cast<int>(pm.keypoints0.size()) ||
-          m.i1 >= static_cast<int>(pm.keypoints1.size())) {
-        ThrowError("method " + options.method + " returned a match index out of range");
-      }
-      const Eigen::Vector3d world = mapping.WorldFromPixel(pm.keypoints0[m.i0], texture_w, texture_h);
-      points3d.push_back(world);
-      points2d.push_back(pm.keypoints1[m.i1]);
-      reproj.push_back(ReprojectionError(camera, pair.cam_from_world, world, points2d.back()));
-    }
-
-    json rec;
-    rec["index"] = pi;
-    rec["line"] = pair.line;
-    rec["facade"] = pair.facade_path;
-    rec["image"] = pair.image_path;
-    rec["num_keypoints0"] = pm.keypoints0.size();
-    rec["num_keypoints1"] = pm.keypoints1.size();
-    rec["num_keypoints"] = (pm.keypoints0.size() + pm.keypoints1.size()) / 2.0;
-    rec["num_matches"] = pm.matches.size();
-    for (double t : kPrecisionThresholds) {
-      rec["prec@" + FormatThreshold(t) + "px"] = FractionBelow(reproj, t);
-    }
-    rec["time_extract_s"] = pm.extract_seconds;
-    rec["time_match_s"] = pm.match_seconds;
-    rec["time_s"] = pm.extract_seconds + pm.match_seconds;
-
-    json by_threshold = json::array();
-    for (double th : thresholds) {
-      AbsolutePoseOptions pose_options;
-      pose_options.ransac_threshold_px = th;
-      pose_options.refine = options.refine;
-      pose_options.max_iterations = options.pnp_iterations;
-      pose_options.estimator = options.estimator;
-      const AbsolutePoseReport report =
-          EstimateAbsolutePose(points2d, points3d, camera, pose_options);
-      json est;
-      est["ransac_th"] = th;
-      est["ransac_success"] = report.success;
-      est["ransac_inl"] = report.num_inliers;
-      est["ransac_inl_final"] = report.num_inliers_final;
-      est["ransac_inl%"] =
-          pm.matches.empty() ? 0.0 : static_cast<double>(report.num_inliers) / pm.matches.size();
-      if (report.success) {
-        const AbsolutePoseErrors e = ComputeAbsolutePoseErrors(
-            report.cam_from_world, report.translation_centered, report.origin,
-            pair.cam_from_world);
-        est["abs_pose_error_R"] = Finite(e.rotation_deg);
-        est["abs_pose_error_t"] = Finite(e.translation);
-        est["center_error"] = Finite(e.center);
-        const Eigen::Matrix3d& r = report.cam_from_world.rotation;
-        est["R"] = {r(0, 0), r(0, 1), r(0, 2), r(1, 0), r(1, 1), r(1, 2), r(2, 0), r(2, 1), r(2, 2)};
-        const Eigen::Vector3d& tw = report.cam_from_world.translation;
-        est["t"] = {tw.x(), tw.y(), tw.z()};
-        const Eigen::Vector3d c = report.origin - r.transpose() * report.translation_centered;
-        est["center"] = {c.x(), c.y(), c.z()};
-      } else {
-        est["abs_pose_error_R"] = nullptr;
-        est["abs_pose_error_t"] = nullptr;
-        est["center_error"] = nullptr;
-        est["failure"] = report.failure;
-      }
-      by_threshold.push_back(std::move(est));
-    }
-    rec["by_threshold"] = std::move(by_threshold);
-    if (options.visualize && pi < options.viz_pairs) {
-      TumPairDetail detail;
-      detail.index = pi;
-      detail.facade_image = facade_path;
-      detail.camera_image = camera_path;
-      detail.matches = &pm;
-      detail.world = &points3d;
-      detail.camera = camera;
-      detail.cam_from_world_gt = pair.cam_from_world;
-      detail.record = &rec;
-      options.visualize(detail);
-    }
-    return rec;
-  };
-
-  PairRunnerOptions runner;
-  runner.label = "eval tum " + options.method;
-  runner.out_dir = options.out_dir;
-  runner.config = config;
-  runner.jobs = options.jobs;
-  runner.overwrite = options.overwrite;
-  runner.progress = options.progress;
-  const std::vector<json> records =
-      RunPairs(static_cast<int>(dataset.pairs.size()), evaluate, runner);
-
+ProtocolSummary TumProtocol::Summarize(const std::vector<json>& records) const {
   // One flat record per pair and threshold.
-  std::vector<std::vector<json>> per_threshold(thresholds.size());
+  std::vector<std::vector<json>> per_threshold(thresholds_.size());
   for (const json& rec : records) {
-    for (size_t ti = 0; ti < thresholds.size(); ++ti) {
+    for (size_t ti = 0; ti < thresholds_.size(); ++ti) {
       json flat = rec;
       flat.erase("by_threshold");
       for (auto it = rec["by_threshold"][ti].begin(); it != rec["by_threshold"][ti].end(); ++it) {
@@ -337,48 +309,48 @@ TumEvalResult RunTumEval(const TumEvalOptions& options) {
       per_threshold[ti].push_back(std::move(flat));
     }
   }
-
   size_t best = 0;
-  json summary = SummarizeTum(per_threshold, thresholds, &best);
-  json ordered;
-  ordered["method"] = options.method;
-  AddWeightsProvenance(options.method, method_options.settings, &ordered);
-  for (const std::string& key : TumSummaryKeys()) {
-    if (key != "method" && summary.contains(key)) ordered[key] = summary[key];
-  }
-  for (auto it = summary.begin(); it != summary.end(); ++it) {
-    if (!ordered.contains(it.key())) ordered[it.key()] = it.value();
-  }
-  ordered["benchmark"] = "tum";
-  ordered["estimator"] = options.estimator;
-  ordered["mapping"] = options.mapping;
-  ordered["resize"] = method_options.resize;
-  if (!method_options.settings.empty()) ordered["settings"] = method_options.settings;
-  ordered["pose_refinement"] = options.refine;
-  ordered["pnp_iterations"] = options.pnp_iterations;
-  ordered["pairs_file"] = dataset.pairs_file;
-  ordered["skipped_missing_images"] = dataset.skipped_lines.size();
-  {
-    std::vector<double> te, tm;
-    for (const json& p : per_threshold[best]) {
-      te.push_back(p["time_extract_s"].get<double>());
-      tm.push_back(p["time_match_s"].get<double>());
-    }
-    ordered["time_extract_per_pair_s"] = Mean(te);
-    ordered["time_match_per_pair_s"] = Mean(tm);
-  }
+  ProtocolSummary out;
+  out.summary = SummarizeTum(per_threshold, thresholds_, &best);
+  json& s = out.summary;
+  s["estimator"] = options_.estimator;
+  s["mapping"] = options_.mapping;
+  s["pose_refinement"] = options_.refine;
+  s["pnp_iterations"] = options_.pnp_iterations;
+  s["pairs_file"] = dataset_.pairs_file;
+  s["skipped_missing_images"] = dataset_.skipped_lines.size();
+  out.pairs = std::move(per_threshold[best]);
+  return out;
+}
 
-  TumEvalResult result;
-  result.summary = ordered;
-  result.pairs = per_threshold[best];
-  if (!options.out_dir.empty()) {
-    CreateDirectories(options.out_dir);
-    std::string lines;
-    for (const json& p : result.pairs) lines += p.dump() + "\n";
-    WriteFileAtomic(JoinPath(options.out_dir, "pairs.jsonl"), lines);
-    WriteFileAtomic(JoinPath(options.out_dir, "summary.json"), ordered.dump(2) + "\n");
+// Green where the match's world point reprojects within 30 px of its
+// camera pixel under the GT pose.
+PairPicture TumProtocol::Picture(int index, const json& record, const json& /*summary*/,
+                                 const MatchContext& matcher) const {
+  const TumPair& pair = dataset_.pairs[index];
+  PairPicture pic;
+  pic.image0 = dataset_.FacadeImagePath(pair);
+  pic.image1 = dataset_.CameraImagePath(pair);
+  pic.matches = MatchPair(index, matcher);
+  const Camera camera = CameraOf(pair, pic.matches);
+  const WorldMatches w = ToWorld(index, pic.matches);
+  for (size_t k = 0; k < w.points3d.size(); ++k) {
+    pic.inlier.push_back(
+        ReprojectionError(camera, pair.cam_from_world, w.points3d[k], w.points2d[k]) < 30.0);
   }
-  return result;
+  pic.title = options_.method + "  pair " + std::to_string(index);
+  char metric[128];
+  std::snprintf(metric, sizeof(metric), "green: reprojection < 30 px with the GT pose; P@30px %.3f",
+                NumberOr(record, "prec@30px", 0.0));
+  pic.metric = metric;
+  return pic;
+}
+
+}  // namespace
+
+EvalResult RunTumEval(const TumEvalOptions& options) {
+  const TumProtocol protocol(options);
+  return RunEval(protocol, options);
 }
 
 std::string FormatTumTable(const std::vector<json>& summaries) {

@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 namespace citymatch {
 namespace {
 
@@ -122,7 +124,7 @@ TEST(TumEvalEndToEnd, OracleIsPerfectOnProceduralData) {
   o.data_dir = ProceduralData();
   o.method = "oracle";
   o.progress = false;
-  const TumEvalResult r = RunTumEval(o);
+  const EvalResult r = RunTumEval(o);
   const json& s = r.summary;
   ASSERT_GE(s["num_pairs"].get<int>(), 5);
   for (const char* key : {"mprec@5px", "mprec@10px", "mprec@30px", "auc_R@1deg", "auc_t@0.5m",
@@ -165,7 +167,7 @@ TEST(TumEvalEndToEnd, ResumeAndJobsGiveIdenticalResults) {
   o.cache_dir = cache.string();
   o.jobs = 1;
   o.progress = false;
-  const TumEvalResult first = RunTumEval(o);
+  const EvalResult first = RunTumEval(o);
   const std::string first_summary = ReadFile((out / "summary.json").string());
 
   // An interrupted run loses the records of the pairs in flight: with the
@@ -192,7 +194,7 @@ TEST(TumEvalEndToEnd, ResumeAndJobsGiveIdenticalResults) {
     break;
   }
   o.jobs = 2;
-  const TumEvalResult second = RunTumEval(o);
+  const EvalResult second = RunTumEval(o);
   ASSERT_EQ(first.pairs.size(), second.pairs.size());
   for (size_t i = 0; i < first.pairs.size(); ++i) {
     EXPECT_EQ(WithoutTimes(first.pairs[i]).dump(), WithoutTimes(second.pairs[i]).dump()) << i;
@@ -207,6 +209,40 @@ TEST(TumEvalEndToEnd, ResumeAndJobsGiveIdenticalResults) {
   o.overwrite = false;
   RunTumEval(o);
   EXPECT_EQ(third_summary, ReadFile((out / "summary.json").string()));
+}
+
+// Pictures come from the records after the loop, so a resumed run (every
+// record stored) has them too; they are the pictures of a fresh run.
+TEST(TumEvalEndToEnd, PicturesAlsoAfterAResume) {
+  const fs::path out = fs::temp_directory_path() / "citymatch_tum_viz_resume_test";
+  fs::remove_all(out);
+  TumEvalOptions o;
+  o.data_dir = ProceduralData();
+  o.method = "orb+nn";
+  o.max_pairs = 4;
+  o.out_dir = out.string();
+  o.progress = false;
+  o.viz_pairs = 3;
+  const EvalResult fresh = RunTumEval(o);
+  ASSERT_EQ(fresh.pictures.size(), 3u);
+  const EvalResult resumed = RunTumEval(o);
+  ASSERT_EQ(resumed.pictures.size(), 3u);
+  for (size_t i = 0; i < 3; ++i) {
+    const PairPicture& a = fresh.pictures[i];
+    const PairPicture& b = resumed.pictures[i];
+    EXPECT_EQ(a.image1, b.image1);
+    EXPECT_EQ(a.matches.matches.size(), b.matches.matches.size());
+    EXPECT_EQ(a.inlier, b.inlier);
+    EXPECT_EQ(a.inlier.size(), a.matches.matches.size());
+    EXPECT_EQ(a.title, "orb+nn  pair " + std::to_string(i));
+    // Green means within 30 px under the GT pose: the share of green is the
+    // record's prec@30px.
+    const double green = std::count(a.inlier.begin(), a.inlier.end(), true);
+    EXPECT_NEAR(green / std::max<size_t>(a.inlier.size(), 1),
+                fresh.pairs[i]["prec@30px"].get<double>(), 1e-12);
+  }
+  o.viz_pairs = 10;  // more than there are pairs
+  EXPECT_EQ(RunTumEval(o).pictures.size(), 4u);
 }
 
 }  // namespace

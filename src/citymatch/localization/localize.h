@@ -25,12 +25,12 @@ struct LocalizeOptions {
   // in the prior ball and sees walls tens of metres away.
   double candidate_range_m = 60.0;
   std::string method = "sift+flann";
-  // 1600 px (as the benchmark) and 4096 keypoints: at native resolution the
-  // procedural street gave too few matches (5/9 images under 0.5 deg
-  // instead of 8/9).
+  // The method's camera-to-texture reference size (resize -1; 1600 px for
+  // most) and 4096 keypoints: at native resolution the procedural street
+  // gave too few matches (5/9 images under 0.5 deg instead of 8/9).
   MethodOptions method_options = [] {
     MethodOptions m;
-    m.resize = 1600;
+    m.resize = -1;
     m.max_keypoints = 4096;
     return m;
   }();
@@ -49,7 +49,7 @@ struct LocalizeOptions {
   double ransac_threshold_px = 8.0;
   int ransac_iterations = 2000;
   double ransac_confidence = 0.9999;
-  std::string estimator = "opencv";  // or "magsac"
+  std::string estimator = "opencv";  // or "magsac" (RobustEstimator names)
 
   // Acceptance (a pose failing any of these is not reported).
   int min_inliers = 12;
@@ -104,6 +104,9 @@ struct PooledCorrespondences {
   std::vector<Eigen::Vector3d> points3d;  // world, model CRS
   std::vector<int> facade;                // index into the facade list
 };
+
+// The MethodOptions localize runs its method with (resize -1 resolved).
+MethodOptions LocalizeMethodOptions(const LocalizeOptions& options);
 
 // Runs the pipeline. Bad inputs (missing files, malformed CAM.json, an
 // image whose size differs from the camera's) throw Error; an image that

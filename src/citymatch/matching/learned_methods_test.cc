@@ -16,7 +16,7 @@
 #include "citymatch/matching/lightglue.h"
 #include "citymatch/matching/loftr.h"
 #include "citymatch/matching/method.h"
-#include "citymatch/matching/registry_internal.h"
+#include "citymatch/matching/learned_components.h"
 #include "citymatch/nn/checkpoint.h"
 #include "citymatch/nn/weights.h"
 

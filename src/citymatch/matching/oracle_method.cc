@@ -5,7 +5,7 @@
 #include <cmath>
 
 #include "citymatch/core/error.h"
-#include "citymatch/matching/registry_internal.h"
+#include "citymatch/matching/registry.h"
 
 namespace citymatch {
 namespace internal {
@@ -25,15 +25,16 @@ bool InsidePolygon(const std::vector<Eigen::Vector2d>& poly, const Eigen::Vector
   return inside;
 }
 
-class OracleMethod : public Method {
- public:
-  explicit OracleMethod(const MethodOptions& options) : options_(options) {}
-  std::string name() const override { return "oracle"; }
-  bool sparse() const override { return false; }
-  bool needs_ground_truth() const override { return true; }
+struct OracleOptions {
+  int max_matches = 2048;  // about this many grid points over the texture polygon
+};
 
-  PairMatches MatchPair(const cv::Mat& /*rgb0*/, const cv::Mat& /*rgb1*/,
-                        const PairGroundTruth* gt) const override {
+class OracleMatcher : public DenseMatcher {
+ public:
+  explicit OracleMatcher(const OracleOptions& options) : options_(options) {}
+
+  PairMatches Match(const cv::Mat& /*rgb0*/, const cv::Mat& /*rgb1*/,
+                    const PairGroundTruth* gt) const override {
     if (gt == nullptr || gt->face == nullptr) {
       ThrowError("method oracle needs ground truth (a dataset with poses and texture coordinates)");
     }
@@ -51,7 +52,7 @@ class OracleMethod : public Method {
     lo = lo.cwiseMax(Eigen::Vector2d(0, 0));
     hi = hi.cwiseMin(Eigen::Vector2d(w - 1, h - 1));
     const double area = std::max(1.0, (hi - lo).prod());
-    const double step = std::max(1.0, std::sqrt(area / std::max(1, options_.max_keypoints)));
+    const double step = std::max(1.0, std::sqrt(area / std::max(1, options_.max_matches)));
 
     PairMatches out;
     for (double y = lo.y() + step / 2; y <= hi.y(); y += step) {
@@ -76,13 +77,32 @@ class OracleMethod : public Method {
   }
 
  private:
-  MethodOptions options_;
+  OracleOptions options_;
 };
+
+void BindOracle(OracleOptions* o, OptionFields* f) {
+  f->Add("max_matches", &o->max_matches, "grid points over the texture polygon");
+}
+void CheckOracle(const OracleOptions& o, const OptionFields& f) {
+  RequireField(f, "max_matches", o.max_matches > 0, "a positive count");
+}
 
 }  // namespace
 
-std::unique_ptr<Method> CreateOracleMethod(const MethodOptions& options) {
-  return std::make_unique<OracleMethod>(options);
+void RegisterOracleComponent() {
+  MatcherSpec spec;
+  spec.name = "oracle";
+  spec.description =
+      "matches generated from the ground-truth geometry (validates the evaluation)";
+  spec.dense = true;
+  spec.needs_ground_truth = true;
+  spec.budget_field = "max_matches";
+  spec.options = OptionsFactory<OracleOptions>(BindOracle, CheckOracle);
+  spec.create_dense = [](const ComponentOptions& o, const ComponentContext&) {
+    return std::make_unique<OracleMatcher>(OptionsAs<OracleOptions>(o));
+  };
+  RegisterMatcher(spec);
+  RegisterMethod({"oracle", "", "oracle", {}, {}, ""});
 }
 
 }  // namespace internal

@@ -1,0 +1,105 @@
+#include "citymatch/eval/benchmark_runner.h"
+
+#include "citymatch/core/error.h"
+#include "citymatch/core/file_util.h"
+#include "citymatch/eval/metrics.h"
+#include "citymatch/eval/record_util.h"
+
+namespace citymatch {
+namespace {
+
+// The fields every summary.json has, beside the protocol's.
+void AddCommonFields(const EvalOptions& options, const MethodOptions& method_options,
+                     const std::vector<nlohmann::json>& records, Benchmark benchmark,
+                     nlohmann::json* summary) {
+  nlohmann::json& s = *summary;
+  s["method"] = options.method;
+  s["benchmark"] = BenchmarkName(benchmark);
+  AddWeightsProvenance(options.method, method_options.settings, &s);
+  s["resize"] = method_options.resize;
+  s["max_keypoints"] = method_options.max_keypoints;
+  if (!method_options.settings.empty()) s["settings"] = method_options.settings;
+  s["method_config"] = ResolvedMethodSettings(options.method, method_options);
+  std::vector<double> te, tm;
+  for (const nlohmann::json& r : records) {
+    te.push_back(NumberOr(r, "time_extract_s", 0.0));
+    tm.push_back(NumberOr(r, "time_match_s", 0.0));
+  }
+  s["time_extract_per_pair_s"] = Mean(te);
+  s["time_match_per_pair_s"] = Mean(tm);
+}
+
+void WriteOutputs(const std::string& out_dir, const EvalResult& result) {
+  CreateDirectories(out_dir);
+  std::string lines;
+  for (const nlohmann::json& p : result.pairs) lines += p.dump() + "\n";
+  WriteFileAtomic(JoinPath(out_dir, "pairs.jsonl"), lines);
+  WriteFileAtomic(JoinPath(out_dir, "summary.json"), result.summary.dump(2) + "\n");
+}
+
+}  // namespace
+
+void Protocol::CheckMethod(const Method& method) const {
+  if (method.needs_ground_truth()) {
+    ThrowError("method " + method.name() + " needs facade ground truth that " +
+               BenchmarkName(benchmark()) + " does not provide");
+  }
+}
+
+void CheckEvalOptions(const EvalOptions& options) {
+  if (options.method.empty()) ThrowError("eval: no method given");
+  if (options.resize < -1) ThrowError("--resize must be >= 0 (0 keeps the size)");
+  if (options.max_keypoints < -1 || options.max_keypoints == 0) {
+    ThrowError("the keypoint budget must be positive");
+  }
+  if (options.max_pairs < 0) ThrowError("--max-pairs must be >= 0 (0: all)");
+  if (options.viz_pairs < 0) ThrowError("--viz must be >= 0");
+}
+
+MethodOptions EvalMethodOptions(const EvalOptions& options, Benchmark benchmark) {
+  MethodOptions o = ProtocolMethodOptions(options.method, benchmark);
+  if (options.resize >= 0) o.resize = options.resize;
+  if (options.max_keypoints > 0) o.max_keypoints = options.max_keypoints;
+  o.settings = options.method_settings;
+  return o;
+}
+
+EvalResult RunEval(const Protocol& protocol, const EvalOptions& options) {
+  CheckEvalOptions(options);
+  const Benchmark benchmark = protocol.benchmark();
+  const MethodOptions method_options = EvalMethodOptions(options, benchmark);
+  const std::unique_ptr<Method> method = CreateMethod(options.method, method_options);
+  protocol.CheckMethod(*method);
+  const std::string method_config = MethodConfigString(options.method, method_options);
+
+  // Images recur across pairs (a texture, a sequence's reference image):
+  // their features are extracted once, and kept on disk across runs when a
+  // cache folder is set.
+  FeatureCache cache(options.cache_dir, method_config);
+  const MatchContext matcher(*method, cache);
+
+  PairRunnerOptions runner;
+  runner.label = "eval " + BenchmarkName(benchmark) + " " + options.method;
+  runner.out_dir = options.out_dir;
+  runner.config = BenchmarkName(benchmark) + "|" + method_config + "|" + protocol.RecordConfig();
+  runner.jobs = options.jobs;
+  runner.overwrite = options.overwrite;
+  runner.progress = options.progress;
+  const std::vector<nlohmann::json> records = RunPairs(
+      protocol.NumPairs(), [&](int i) { return protocol.EvaluatePair(i, matcher); }, runner);
+
+  ProtocolSummary s = protocol.Summarize(records);
+  AddCommonFields(options, method_options, records, benchmark, &s.summary);
+  EvalResult result;
+  result.summary = std::move(s.summary);
+  result.pairs = std::move(s.pairs);
+  if (!options.out_dir.empty()) WriteOutputs(options.out_dir, result);
+  // After the loop, from the records: a resumed run draws the same pictures.
+  const int n = std::min<int>(options.viz_pairs, static_cast<int>(records.size()));
+  for (int i = 0; i < n; ++i) {
+    result.pictures.push_back(protocol.Picture(i, records[i], result.summary, matcher));
+  }
+  return result;
+}
+
+}  // namespace citymatch

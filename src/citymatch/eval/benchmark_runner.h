@@ -1,0 +1,94 @@
+#pragma once
+
+// One runner for every benchmark: a Protocol says how to read the pairs,
+// evaluate one pair, summarise and picture a pair; RunEval owns everything
+// else (the method and its cache, parallel evaluation with stored records
+// and resume, the common summary fields, atomic output, match pictures).
+
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "citymatch/cache/feature_cache.h"
+#include "citymatch/core/benchmark.h"
+#include "citymatch/eval/pair_runner.h"
+#include "citymatch/matching/method.h"
+
+namespace citymatch {
+
+// What every eval takes, whatever the benchmark.
+struct EvalOptions {
+  std::string data_dir;
+  std::string method;
+  MethodSettings method_settings;  // --set KEY=VALUE
+  int resize = -1;         // px; -1: the method's reference on the benchmark; 0: original size
+  int max_keypoints = -1;  // -1: the protocol's budget (HPatches 1024, else 2048)
+  int max_pairs = 0;       // evaluate only the first N pairs (0: all)
+  std::string out_dir;     // empty: write nothing, no resume
+  int jobs = 0;            // pairs in parallel; <= 0: all cores
+  bool overwrite = false;  // recompute pairs stored in out_dir
+  std::string cache_dir;   // on-disk feature/match cache; empty: memory only
+  bool progress = true;
+  int viz_pairs = 0;       // match pictures of the first N pairs (EvalResult::pictures)
+};
+
+// What a protocol's EvaluatePair / Picture use to match a pair: the run's
+// method through the run's cache. Thread-safe.
+class MatchContext {
+ public:
+  MatchContext(const Method& method, FeatureCache& cache) : method_(method), cache_(cache) {}
+  const Method& method() const { return method_; }
+  PairMatches Match(const std::string& path0, const std::string& path1,
+                    const PairGroundTruth* gt = nullptr) const {
+    return MatchImagePair(method_, cache_, path0, path1, gt);
+  }
+
+ private:
+  const Method& method_;
+  FeatureCache& cache_;
+};
+
+struct ProtocolSummary {
+  nlohmann::json summary;               // the protocol's metrics and settings
+  std::vector<nlohmann::json> pairs;    // the lines of pairs.jsonl
+};
+
+class Protocol {
+ public:
+  virtual ~Protocol() = default;
+  virtual Benchmark benchmark() const = 0;
+  virtual int NumPairs() const = 0;
+  // Everything besides the method that determines a record (estimator,
+  // thresholds, the pair list and its ground truth).
+  virtual std::string RecordConfig() const = 0;
+  // Error when the protocol cannot evaluate the method (default: methods
+  // that need facade ground truth).
+  virtual void CheckMethod(const Method& method) const;
+  // The record of pair `index`; called concurrently from worker threads.
+  virtual nlohmann::json EvaluatePair(int index, const MatchContext& matcher) const = 0;
+  virtual ProtocolSummary Summarize(const std::vector<nlohmann::json>& records) const = 0;
+  // The match picture of pair `index` from its record and the summary (the
+  // threshold reported).
+  virtual PairPicture Picture(int index, const nlohmann::json& record,
+                              const nlohmann::json& summary, const MatchContext& matcher) const = 0;
+};
+
+struct EvalResult {
+  nlohmann::json summary;             // summary.json
+  std::vector<nlohmann::json> pairs;  // pairs.jsonl, in pair order
+  std::vector<PairPicture> pictures;  // the first viz_pairs pairs, also after a resume
+};
+
+// The MethodOptions a run uses: the protocol's (ProtocolMethodOptions) with
+// the overrides of `options`.
+MethodOptions EvalMethodOptions(const EvalOptions& options, Benchmark benchmark);
+
+// Runs `protocol` with `options` and writes OUT/pairs.jsonl and
+// OUT/summary.json (each atomically) when out_dir is set.
+EvalResult RunEval(const Protocol& protocol, const EvalOptions& options);
+
+// Checks what every eval shares (Error naming the option).
+void CheckEvalOptions(const EvalOptions& options);
+
+}  // namespace citymatch
