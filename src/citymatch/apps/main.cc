@@ -1,7 +1,7 @@
 #include <cstdio>
 #include <exception>
 
-#include "citymatch/apps/commands.h"
+#include "citymatch/apps/cli.h"
 #include "citymatch/core/error.h"
 
 int main(int argc, char** argv) {
