@@ -22,21 +22,15 @@ constexpr const char* kSyntheticHelp =
     "replace missing weight files by synthetic ones with the official shapes (timings only; "
     "the results mean nothing)";
 
-int RunBenchExtract(const BenchState& s) {
+// Both bench commands: the shared flags into their options, then the
+// measurement's report.
+template <typename Options, typename Result>
+int RunBench(const BenchState& s, Options o, Result (*bench)(const Options&),
+             std::string (*format)(const Result&)) {
   UseSyntheticWeightsWhenMissing(s.synthetic_weights);
-  BenchExtractOptions o = s.extract;
   o.method = s.method;
   o.settings = ParseSets(s.sets);
-  std::cout << FormatBenchExtract(BenchExtract(o));
-  return 0;
-}
-
-int RunBenchMatch(const BenchState& s) {
-  UseSyntheticWeightsWhenMissing(s.synthetic_weights);
-  BenchMatchOptions o = s.match;
-  o.method = s.method;
-  o.settings = ParseSets(s.sets);
-  std::cout << FormatBenchMatch(BenchMatch(o));
+  std::cout << format(bench(o));
   return 0;
 }
 
@@ -70,8 +64,10 @@ void AddBenchCommands(CLI::App* app, CommandList* commands) {
   AddSetOption(match, &s->sets);
   match->add_flag("--synthetic-weights", s->synthetic_weights, kSyntheticHelp);
 
-  commands->push_back({extract, [s] { return RunBenchExtract(*s); }});
-  commands->push_back({match, [s] { return RunBenchMatch(*s); }});
+  commands->push_back(
+      {extract, [s] { return RunBench(*s, s->extract, BenchExtract, FormatBenchExtract); }});
+  commands->push_back(
+      {match, [s] { return RunBench(*s, s->match, BenchMatch, FormatBenchMatch); }});
 }
 
 }  // namespace citymatch

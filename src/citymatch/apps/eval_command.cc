@@ -162,6 +162,26 @@ void AddTumCommand(CLI::App* eval, CommandList* commands) {
   commands->push_back({cmd, [s] { return RunEvalTum(s->options, s->flags); }});
 }
 
+// The options hpatches and megadepth1500 share (the same names in both
+// options structs).
+template <typename Options>
+void AddRansacThreshold(CLI::App* cmd, Options* o) {
+  cmd->add_option("--ransac-th", o->ransac_th,
+                  "RANSAC threshold in px; -1 sweeps 0.5..3 px and reports the best")
+      ->capture_default_str();
+}
+
+template <typename Options>
+void AddRunnerOptions(CLI::App* cmd, Options* o) {
+  cmd->add_option("--estimator", o->estimator, "opencv (RANSAC, reference) or magsac")
+      ->check(CLI::IsMember({"opencv", "magsac"}))
+      ->capture_default_str();
+  cmd->add_option("--jobs", o->jobs, "pairs evaluated in parallel (default: all cores)");
+  cmd->add_flag("--overwrite", o->overwrite, "recompute pairs already stored in --out");
+  cmd->add_option("--cache-dir", o->cache_dir,
+                  "feature/match cache (default ~/.cache/citymatch/features; '' disables)");
+}
+
 void AddHPatchesCommand(CLI::App* eval, CommandList* commands) {
   auto s = std::make_shared<EvalState<HPatchesEvalOptions>>();
   HPatchesEvalOptions& o = s->options;
@@ -174,16 +194,8 @@ void AddHPatchesCommand(CLI::App* eval, CommandList* commands) {
   cmd->add_option("--subset", o.subset, "i (illumination) or v (viewpoint); default both")
       ->check(CLI::IsMember({"", "i", "v"}));
   AddOut(cmd, Benchmark::kHpatches, &s->flags);
-  cmd->add_option("--ransac-th", o.ransac_th,
-                  "RANSAC threshold in px; -1 sweeps 0.5..3 px and reports the best")
-      ->capture_default_str();
-  cmd->add_option("--estimator", o.estimator, "opencv (RANSAC, reference) or magsac")
-      ->check(CLI::IsMember({"opencv", "magsac"}))
-      ->capture_default_str();
-  cmd->add_option("--jobs", o.jobs, "pairs evaluated in parallel (default: all cores)");
-  cmd->add_flag("--overwrite", o.overwrite, "recompute pairs already stored in --out");
-  cmd->add_option("--cache-dir", o.cache_dir,
-                  "feature/match cache (default ~/.cache/citymatch/features; '' disables)");
+  AddRansacThreshold(cmd, &o);
+  AddRunnerOptions(cmd, &o);
   AddVizAndSet(cmd, &s->flags);
   commands->push_back({cmd, [s] { return RunEvalHPatches(s->options, s->flags); }});
 }
@@ -201,20 +213,12 @@ void AddMegaDepthCommand(CLI::App* eval, CommandList* commands) {
       ->capture_default_str();
   cmd->add_option("--method", o.method, "method name (see `citymatch methods`)")->required();
   AddOut(cmd, Benchmark::kMegadepth1500, &s->flags);
-  cmd->add_option("--ransac-th", o.ransac_th,
-                  "RANSAC threshold in px; -1 sweeps 0.5..3 px and reports the best")
-      ->capture_default_str();
+  AddRansacThreshold(cmd, &o);
   cmd->add_option("--resize", o.resize,
                   "long side in px (0: original size; default: the method's reference, "
                   "1600, 1024 for loftr)");
   cmd->add_option("--max-pairs", o.max_pairs, "evaluate only the first N pairs (0: all)");
-  cmd->add_option("--estimator", o.estimator, "opencv (RANSAC, reference) or magsac")
-      ->check(CLI::IsMember({"opencv", "magsac"}))
-      ->capture_default_str();
-  cmd->add_option("--jobs", o.jobs, "pairs evaluated in parallel (default: all cores)");
-  cmd->add_flag("--overwrite", o.overwrite, "recompute pairs already stored in --out");
-  cmd->add_option("--cache-dir", o.cache_dir,
-                  "feature/match cache (default ~/.cache/citymatch/features; '' disables)");
+  AddRunnerOptions(cmd, &o);
   AddVizAndSet(cmd, &s->flags);
   commands->push_back({cmd, [s] { return RunEvalMegaDepth(s->options, s->flags); }});
 }
