@@ -71,9 +71,10 @@ TEST_F(TumPairPictureTest, FlagsFollowTheReprojectionUnderTheGtPose) {
   matches_.keypoints1[1] = {75.0 - 31, 70.0};
   EXPECT_EQ(TumPairInlierFlags(detail_), std::vector<bool>({true, false}));
   EXPECT_EQ(TumPairInlierFlags(detail_, 40.0), std::vector<bool>({true, true}));
-  // Another GT pose moves the reprojections: 2 m to the side is 20 px.
-  detail_.cam_from_world_gt.translation = Eigen::Vector3d(2, 0, 0);
-  EXPECT_EQ(TumPairInlierFlags(detail_), std::vector<bool>({true, true}));
+  // Another GT pose moves both reprojections 20 px left, to x = 55: now the
+  // first match is 49 px off and the second 11 px.
+  detail_.cam_from_world_gt.translation = Eigen::Vector3d(-2, 0, 0);
+  EXPECT_EQ(TumPairInlierFlags(detail_), std::vector<bool>({false, true}));
 }
 
 TEST_F(TumPairPictureTest, PictureIsGreenForInliersAndRedForOutliers) {
