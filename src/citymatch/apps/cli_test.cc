@@ -64,7 +64,11 @@ TEST(Cli, MethodsListsTheClassicalMethodsAndTheOracle) {
                         "xfeat+lighterglue", "loftr"}) {
     EXPECT_NE(r.output.find(m), std::string::npos) << m;
   }
-  EXPECT_NE(r.output.find("--set matcher.depth_confidence=-1"), std::string::npos) << r.output;
+  // Settings and reference sizes come from the registry's components.
+  EXPECT_NE(r.output.find("--set extractor.max_keypoints=<budget>"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("matcher.depth_confidence=-1"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("hpatches short side 480 px, budget 1024"), std::string::npos)
+      << r.output;
 }
 
 TEST(Cli, SetOptionIsValidatedAgainstTheMethod) {

@@ -5,6 +5,8 @@
 #include <limits>
 #include <numeric>
 
+#include "citymatch/core/error.h"
+
 namespace citymatch {
 
 std::vector<double> ErrorAuc(const std::vector<double>& errors,
@@ -81,6 +83,23 @@ AbsolutePoseErrors ComputeAbsolutePoseErrors(const Rigid3d& cam_from_world_est,
   const Eigen::Vector3d c_gt = -(cam_from_world_gt.rotation.transpose() * t_gt_centered);
   e.center = (c_est - c_gt).norm();
   return e;
+}
+
+std::vector<bool> ReprojectionInlierFlags(const std::vector<Eigen::Vector3d>& world_points,
+                                          const std::vector<Eigen::Vector2d>& camera_pixels,
+                                          const Camera& camera, const Rigid3d& cam_from_world_gt,
+                                          double threshold_px) {
+  if (world_points.size() != camera_pixels.size()) {
+    ThrowError("ReprojectionInlierFlags: " + std::to_string(world_points.size()) +
+               " world points for " + std::to_string(camera_pixels.size()) + " pixels");
+  }
+  std::vector<bool> flags(world_points.size());
+  for (size_t k = 0; k < world_points.size(); ++k) {
+    // Strictly below, as prec@Tpx counts; a point behind the camera is inf.
+    flags[k] = ReprojectionError(camera, cam_from_world_gt, world_points[k], camera_pixels[k]) <
+               threshold_px;
+  }
+  return flags;
 }
 
 }  // namespace citymatch

@@ -40,4 +40,13 @@ AbsolutePoseErrors ComputeAbsolutePoseErrors(const Rigid3d& cam_from_world_est,
                                              const Eigen::Vector3d& origin,
                                              const Rigid3d& cam_from_world_gt);
 
+// The camera-to-texture colouring: a match is consistent when the world
+// point of its texture pixel reprojects within threshold_px of its camera
+// pixel under the GT pose. world_points[k] and camera_pixels[k] belong to
+// match k.
+std::vector<bool> ReprojectionInlierFlags(const std::vector<Eigen::Vector3d>& world_points,
+                                          const std::vector<Eigen::Vector2d>& camera_pixels,
+                                          const Camera& camera, const Rigid3d& cam_from_world_gt,
+                                          double threshold_px = 30.0);
+
 }  // namespace citymatch

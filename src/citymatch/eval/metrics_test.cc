@@ -76,5 +76,15 @@ TEST(Metrics, ReferenceTranslationErrorMixesRotationAndCenterErrorDoesNot) {
   EXPECT_GT(e.translation, 0.1);
 }
 
+TEST(ReprojectionInlierFlags, ThirtyPixelConvention) {
+  Camera cam;
+  cam.K << 1000, 0, 500, 0, 1000, 400, 0, 0, 1;
+  const Rigid3d pose;
+  const std::vector<Eigen::Vector3d> world = {{0, 0, 10}, {0, 0, 10}, {0, 0, -10}};
+  const std::vector<Eigen::Vector2d> px = {{529, 400}, {530, 400}, {500, 400}};
+  const std::vector<bool> flags = ReprojectionInlierFlags(world, px, cam, pose);
+  EXPECT_EQ(flags, std::vector<bool>({true, false, false}));
+}
+
 }  // namespace
 }  // namespace citymatch

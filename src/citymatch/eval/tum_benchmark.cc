@@ -334,10 +334,7 @@ PairPicture TumProtocol::Picture(int index, const json& record, const json& /*su
   pic.matches = MatchPair(index, matcher);
   const Camera camera = CameraOf(pair, pic.matches);
   const WorldMatches w = ToWorld(index, pic.matches);
-  for (size_t k = 0; k < w.points3d.size(); ++k) {
-    pic.inlier.push_back(
-        ReprojectionError(camera, pair.cam_from_world, w.points3d[k], w.points2d[k]) < 30.0);
-  }
+  pic.inlier = ReprojectionInlierFlags(w.points3d, w.points2d, camera, pair.cam_from_world, 30.0);
   pic.title = options_.method + "  pair " + std::to_string(index);
   char metric[128];
   std::snprintf(metric, sizeof(metric), "green: reprojection < 30 px with the GT pose; P@30px %.3f",

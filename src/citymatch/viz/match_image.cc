@@ -139,21 +139,4 @@ cv::Mat DrawMatches(const cv::Mat& rgb0_in, const cv::Mat& rgb1_in,
   return canvas;
 }
 
-std::vector<bool> ReprojectionInlierFlags(const std::vector<Eigen::Vector3d>& world_points,
-                                          const std::vector<Eigen::Vector2d>& camera_pixels,
-                                          const Camera& camera, const Rigid3d& cam_from_world_gt,
-                                          double threshold_px) {
-  if (world_points.size() != camera_pixels.size()) {
-    ThrowError("ReprojectionInlierFlags: " + std::to_string(world_points.size()) +
-               " world points for " + std::to_string(camera_pixels.size()) + " pixels");
-  }
-  std::vector<bool> flags(world_points.size());
-  for (size_t k = 0; k < world_points.size(); ++k) {
-    // Strictly below, as prec@Tpx counts; a point behind the camera is inf.
-    flags[k] = ReprojectionError(camera, cam_from_world_gt, world_points[k], camera_pixels[k]) <
-               threshold_px;
-  }
-  return flags;
-}
-
 }  // namespace citymatch

@@ -39,15 +39,6 @@ cv::Mat DrawMatches(const cv::Mat& rgb0, const cv::Mat& rgb1,
                     const std::vector<Eigen::Vector2d>& keypoints1, const Matches& matches,
                     const std::vector<bool>& inlier, const DrawMatchesOptions& options = {});
 
-// The camera-to-texture colouring: a match is consistent when the world
-// point of its texture pixel reprojects within threshold_px of its camera
-// pixel under the GT pose. world_points[k] and camera_pixels[k] belong to
-// match k.
-std::vector<bool> ReprojectionInlierFlags(const std::vector<Eigen::Vector3d>& world_points,
-                                          const std::vector<Eigen::Vector2d>& camera_pixels,
-                                          const Camera& camera, const Rigid3d& cam_from_world_gt,
-                                          double threshold_px = 30.0);
-
 // The match indices DrawMatches draws for n matches (exposed for tests).
 std::vector<int> SubsampleIndices(int n, int max_count);
 

@@ -87,15 +87,5 @@ TEST(DrawMatches, GrayInputAndBadArguments) {
   EXPECT_THROW(DrawMatches(s.rgb0, s.rgb1, s.kp0, s.kp1, bad, {true}), Error);
 }
 
-TEST(ReprojectionInlierFlags, ThirtyPixelConvention) {
-  Camera cam;
-  cam.K << 1000, 0, 500, 0, 1000, 400, 0, 0, 1;
-  const Rigid3d pose;
-  const std::vector<Eigen::Vector3d> world = {{0, 0, 10}, {0, 0, 10}, {0, 0, -10}};
-  const std::vector<Eigen::Vector2d> px = {{529, 400}, {530, 400}, {500, 400}};
-  const std::vector<bool> flags = ReprojectionInlierFlags(world, px, cam, pose);
-  EXPECT_EQ(flags, std::vector<bool>({true, false, false}));
-}
-
 }  // namespace
 }  // namespace citymatch

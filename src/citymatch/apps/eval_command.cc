@@ -1,0 +1,163 @@
+// citymatch eval tum | hpatches | megadepth1500: each binds the common
+// EvalOptions and its protocol's options, runs the benchmark through the one
+// runner and prints the table; the error curve and the match pictures are
+// drawn from the result.
+#include <functional>
+#include <iostream>
+#include <memory>
+
+#include "citymatch/apps/commands.h"
+#include "citymatch/cache/feature_cache.h"
+#include "citymatch/core/file_util.h"
+#include "citymatch/eval/hpatches_benchmark.h"
+#include "citymatch/eval/megadepth_benchmark.h"
+#include "citymatch/eval/output_paths.h"
+#include "citymatch/eval/tum_benchmark.h"
+#include "citymatch/viz/error_curves.h"
+#include "citymatch/viz/pair_pictures.h"
+
+namespace citymatch {
+namespace {
+
+// An eval command's options and the flags that are not options fields.
+template <typename Options>
+struct EvalState {
+  Options options;
+  std::string out;
+  std::vector<std::string> sets;
+};
+
+// The flags every eval has (bound to EvalOptions).
+template <typename Options>
+void AddCommonOptions(CLI::App* cmd, Benchmark benchmark, const std::string& data_help,
+                      const std::string& resize_help, EvalState<Options>* s) {
+  EvalOptions& o = s->options;
+  o.cache_dir = DefaultFeatureCacheDir();
+  cmd->add_option("--data", o.data_dir, data_help)->required();
+  cmd->add_option("--method", o.method, "method name (see `citymatch methods`)")->required();
+  cmd->add_option("--out", s->out,
+                  "output folder (default results/" + BenchmarkName(benchmark) + "_<method>)");
+  cmd->add_option("--resize", o.resize, resize_help);
+  cmd->add_option("--max-pairs", o.max_pairs, "evaluate only the first N pairs (0: all)")
+      ->capture_default_str();
+  cmd->add_option("--jobs", o.jobs, "pairs evaluated in parallel (default: all cores)");
+  cmd->add_flag("--overwrite", o.overwrite, "recompute pairs already stored in --out");
+  cmd->add_option("--cache-dir", o.cache_dir,
+                  "feature/match cache (default ~/.cache/citymatch/features; '' disables)");
+  cmd->add_option("--viz", o.viz_pairs, "write match pictures of the first N pairs to OUT/viz");
+  AddSetOption(cmd, &s->sets);
+}
+
+void AddEstimatorOption(CLI::App* cmd, std::string* estimator, const std::string& help) {
+  cmd->add_option("--estimator", *estimator, help)
+      ->check(CLI::IsMember(RobustEstimatorNames()))
+      ->capture_default_str();
+}
+
+// Runs one eval and reports what it wrote.
+template <typename Options>
+int RunEvalCommand(Benchmark benchmark, EvalState<Options> s,
+                   const std::function<EvalResult(const Options&)>& run,
+                   const std::function<std::string(const std::vector<nlohmann::json>&)>& table) {
+  Options& o = s.options;
+  o.method_settings = ParseSets(s.sets);
+  o.out_dir = s.out.empty() ? DefaultResultDir(benchmark, o.method) : s.out;
+  const EvalResult r = run(o);
+  const std::string curve = JoinPath(o.out_dir, "error_curve.png");
+  WriteErrorCurvePng(r.summary, r.pairs, curve);
+  std::cout << table({r.summary}) << "wrote " << JoinPath(o.out_dir, "summary.json") << ", "
+            << JoinPath(o.out_dir, "pairs.jsonl") << " and " << curve << "\n";
+  WritePairPictures(r.pictures, o.out_dir);
+  if (!r.pictures.empty()) {
+    std::cout << "wrote " << r.pictures.size() << " match pictures to "
+              << JoinPath(o.out_dir, "viz") << "\n";
+  }
+  return 0;
+}
+
+void AddTumCommand(CLI::App* eval, CommandList* commands) {
+  auto s = std::make_shared<EvalState<TumEvalOptions>>();
+  TumEvalOptions& o = s->options;
+  CLI::App* cmd = eval->add_subcommand(
+      "tum", "camera-to-texture pairs (the seed's TUM facade benchmark, PROTOCOLS.md)");
+  AddCommonOptions(cmd, Benchmark::kTum,
+                   "dataset root in the seed layout (pairs.txt, texture_coords.json, images)",
+                   "long side in px for both images (0: original size; default: the method's "
+                   "reference, 1600, 1024 for loftr and disk+lightglue)",
+                   s.get());
+  cmd->add_option("--pairs", o.pairs, "pairs file, relative to --data unless absolute")
+      ->capture_default_str();
+  cmd->add_option("--ransac-th", o.ransac_th,
+                  "PnP RANSAC threshold in px; -1 sweeps 4, 8, 12, 20, 30 and reports the best")
+      ->capture_default_str();
+  cmd->add_flag("--skip-missing-images", o.skip_missing_images,
+                "skip (and count) pairs whose camera image is absent instead of failing");
+  cmd->add_flag("--refine", o.refine, "Levenberg-Marquardt refinement of the PnP inliers");
+  cmd->add_option("--pnp-iterations", o.pnp_iterations, "RANSAC iterations (OpenCV default 100)")
+      ->capture_default_str();
+  AddEstimatorOption(cmd, &o.estimator, "PnP estimator: opencv (reference) or magsac");
+  cmd->add_option(
+         "--mapping", o.mapping,
+         "texture pixel -> world: 'seed' (the reference basis) or 'affine' (least squares)")
+      ->capture_default_str();
+  commands->push_back({cmd, [s] {
+                         return RunEvalCommand<TumEvalOptions>(Benchmark::kTum, *s, RunTumEval,
+                                                               FormatTumTable);
+                       }});
+}
+
+void AddHPatchesCommand(CLI::App* eval, CommandList* commands) {
+  auto s = std::make_shared<EvalState<HPatchesEvalOptions>>();
+  HPatchesEvalOptions& o = s->options;
+  CLI::App* cmd = eval->add_subcommand(
+      "hpatches", "HPatches homographies with the glue-factory protocol (PROTOCOLS.md)");
+  AddCommonOptions(cmd, Benchmark::kHpatches,
+                   "folder holding hpatches-sequences-release/ (or it)",
+                   "short side in px (0: original size; default: 480, the protocol's)", s.get());
+  cmd->add_option("--subset", o.subset, "i (illumination) or v (viewpoint); default both")
+      ->check(CLI::IsMember({"", "i", "v"}));
+  cmd->add_option("--ransac-th", o.ransac_th,
+                  "RANSAC threshold in px; -1 sweeps 0.5..3 px and reports the best")
+      ->capture_default_str();
+  AddEstimatorOption(cmd, &o.estimator, "opencv (RANSAC, reference) or magsac");
+  commands->push_back({cmd, [s] {
+                         return RunEvalCommand<HPatchesEvalOptions>(
+                             Benchmark::kHpatches, *s, RunHPatchesEval, FormatHPatchesTable);
+                       }});
+}
+
+void AddMegaDepthCommand(CLI::App* eval, CommandList* commands) {
+  auto s = std::make_shared<EvalState<MegaDepthEvalOptions>>();
+  MegaDepthEvalOptions& o = s->options;
+  CLI::App* cmd = eval->add_subcommand(
+      "megadepth1500",
+      "calibrated image pairs (MegaDepth-1500 layout) with the glue-factory protocol");
+  AddCommonOptions(cmd, Benchmark::kMegadepth1500,
+                   "folder holding pairs_calibrated.txt and images/",
+                   "long side in px (0: original size; default: the method's reference, "
+                   "1600, 1024 for loftr)",
+                   s.get());
+  cmd->add_option("--pairs", o.pairs, "pairs file, relative to --data unless absolute")
+      ->capture_default_str();
+  cmd->add_option("--ransac-th", o.ransac_th,
+                  "RANSAC threshold in px; -1 sweeps 0.5..3 px and reports the best")
+      ->capture_default_str();
+  AddEstimatorOption(cmd, &o.estimator, "opencv (RANSAC, reference) or magsac");
+  commands->push_back({cmd, [s] {
+                         return RunEvalCommand<MegaDepthEvalOptions>(
+                             Benchmark::kMegadepth1500, *s, RunMegaDepthEval,
+                             FormatMegaDepthTable);
+                       }});
+}
+
+}  // namespace
+
+void AddEvalCommands(CLI::App* app, CommandList* commands) {
+  CLI::App* eval = app->add_subcommand("eval", "evaluate a method on a benchmark");
+  eval->require_subcommand(1);
+  AddTumCommand(eval, commands);
+  AddHPatchesCommand(eval, commands);
+  AddMegaDepthCommand(eval, commands);
+}
+
+}  // namespace citymatch
