@@ -23,124 +23,160 @@ namespace fs = std::filesystem;
 const char kMagicLeapLicence[] =
     "MagicLeap SuperPoint/SuperGlue licence: non-commercial academic research only";
 
+// Release folders: a model's URL is its folder followed by its file name.
+const char kMagicLeap[] =
+    "https://github.com/magicleap/SuperGluePretrainedNetwork/raw/master/models/weights/";
+const char kDisk[] = "https://raw.githubusercontent.com/cvlab-epfl/disk/master/";
+const char kAliked[] = "https://github.com/Shiaoming/ALIKED/raw/main/models/";
+const char kXfeat[] = "https://github.com/verlab/accelerated_features/raw/main/weights/";
+const char kLightGlue[] = "https://github.com/cvg/LightGlue/releases/download/v0.1_arxiv/";
+// The official LoFTR release is a Google Drive folder that curl cannot
+// fetch; kornia's mirror serves the same Lightning checkpoint.
+const char kLoftr[] = "http://cmp.felk.cvut.cz/~mishkdmy/models/";
+
+// A manifest entry as plain data; unused key slots and an absent stand-in
+// (file == nullptr) are null.
+struct ManifestRow {
+  const char* name;
+  const char* file;
+  const char* folder;
+  const char* sha256;
+  const char* licence;
+  const char* expected_keys[3];
+  struct {
+    const char* file;
+    const char* sha256;
+    const char* fidelity;
+  } reconstruction;
+};
+
+// The two ALIKED files in ../shared/weights are byte-identical official
+// copies, so their checksums are the official ones.
+constexpr ManifestRow kExtractors[] = {
+    {"superpoint",
+     "superpoint_v1.pth",
+     kMagicLeap,
+     "",
+     kMagicLeapLicence,
+     {"conv1a.weight", "convPb.weight", "convDb.bias"},
+     {"superpoint_v1_approx.pth",
+      "0d85aa47e4dbaf23e03b0f7b77d33c3b070312490c55cae59e96650ee42ef7f1",
+      "approximate: detector head convPa/convPb dequantised from uint8, the rest fp32 "
+      "copies; about 2/3 of keypoints identical, descriptors exact"}},
+    {"disk", "depth-save.pth", kDisk, "", "Apache-2.0", {}, {}},
+    {"aliked-n16",
+     "aliked-n16.pth",
+     kAliked,
+     "5be8704840ed662d9d8c561bf7279c222092674e7eb05fd0feab94899e9d82f2",
+     "BSD-3-Clause",
+     {"block1.conv1.weight", "desc_head.sf_conv.weight"},
+     {}},
+    {"aliked-n16rot",
+     "aliked-n16rot.pth",
+     kAliked,
+     "",
+     "BSD-3-Clause",
+     {"block1.conv1.weight", "desc_head.sf_conv.weight"},
+     {}},
+    {"aliked-t16",
+     "aliked-t16.pth",
+     kAliked,
+     "56782336919db220144a884e710e2b6af13b3b8f8da15b915a239078ab471085",
+     "BSD-3-Clause",
+     {"block1.conv1.weight", "desc_head.sf_conv.weight"},
+     {}},
+    {"aliked-n32",
+     "aliked-n32.pth",
+     kAliked,
+     "",
+     "BSD-3-Clause",
+     {"block1.conv1.weight", "desc_head.sf_conv.weight"},
+     {}},
+    {"xfeat",
+     "xfeat.pt",
+     kXfeat,
+     "",
+     "Apache-2.0",
+     {"skip1.1.weight", "keypoint_head.3.bias"},
+     {"xfeat.pt", "771c4ea4172249ff67c41534bf3e777bb849e9043cbe7e58174907f09371f354",
+      "reconstructed from a BatchNorm-folded ONNX export: same function up to fp32 "
+      "rounding, other tensor values; fine_matcher.* absent (no semi-dense "
+      "refinement)"}},
+};
+
+constexpr ManifestRow kMatchers[] = {
+    {"lighterglue",
+     "xfeat-lighterglue.pt",
+     kXfeat,
+     "",
+     "Apache-2.0",
+     {"matcher.input_proj.weight"},
+     {"lighterglue_L3.pt", "566f4f37d8ca1523186e5763993307506656bbc3217cc9babff2b4f844f53035",
+      "partial: 3 of 6 layers (bit-exact from an ONNX export), no token confidence, no "
+      "extractor copy; use n_layers=3"}},
+    {"superpoint-lightglue",
+     "superpoint_lightglue.pth",
+     kLightGlue,
+     "",
+     "Apache-2.0",
+     {"posenc.Wr.weight"},
+     {}},
+    {"disk-lightglue",
+     "disk_lightglue.pth",
+     kLightGlue,
+     "",
+     "Apache-2.0",
+     {"posenc.Wr.weight"},
+     {}},
+    {"aliked-lightglue",
+     "aliked_lightglue.pth",
+     kLightGlue,
+     "",
+     "Apache-2.0",
+     {"posenc.Wr.weight"},
+     {}},
+    {"superglue-outdoor",
+     "superglue_outdoor.pth",
+     kMagicLeap,
+     "",
+     kMagicLeapLicence,
+     {"bin_score", "final_proj.weight"},
+     {}},
+    {"superglue-indoor",
+     "superglue_indoor.pth",
+     kMagicLeap,
+     "",
+     kMagicLeapLicence,
+     {"bin_score", "final_proj.weight"},
+     {}},
+    {"loftr-outdoor",
+     "loftr_outdoor.ckpt",
+     kLoftr,
+     "",
+     "Apache-2.0",
+     {"state_dict.matcher.backbone.conv1.weight"},
+     {}},
+};
+
+WeightInfo ToWeightInfo(const ManifestRow& row) {
+  WeightInfo info;
+  info.name = row.name;
+  info.file = row.file;
+  info.url = std::string(row.folder) + row.file;
+  info.sha256 = row.sha256;
+  info.licence = row.licence;
+  for (const char* key : row.expected_keys) {
+    if (key) info.expected_keys.push_back(key);
+  }
+  const auto& r = row.reconstruction;
+  if (r.file) info.reconstructions.push_back({r.file, r.sha256, r.fidelity});
+  return info;
+}
+
 std::vector<WeightInfo> BuildManifest() {
-  const std::string lightglue = "https://github.com/cvg/LightGlue/releases/download/v0.1_arxiv/";
-  const std::string aliked = "https://github.com/Shiaoming/ALIKED/raw/main/models/";
-  const std::string magicleap =
-      "https://github.com/magicleap/SuperGluePretrainedNetwork/raw/master/models/weights/";
-  const std::vector<std::string> lightglue_keys = {"posenc.Wr.weight"};
   std::vector<WeightInfo> m;
-  m.push_back({"superpoint",
-               "superpoint_v1.pth",
-               magicleap + "superpoint_v1.pth",
-               "",
-               kMagicLeapLicence,
-               {"conv1a.weight", "convPb.weight", "convDb.bias"},
-               {{"superpoint_v1_approx.pth",
-                 "0d85aa47e4dbaf23e03b0f7b77d33c3b070312490c55cae59e96650ee42ef7f1",
-                 "approximate: detector head convPa/convPb dequantised from uint8, the rest fp32 "
-                 "copies; about 2/3 of keypoints identical, descriptors exact"}}});
-  m.push_back({"disk",
-               "depth-save.pth",
-               "https://raw.githubusercontent.com/cvlab-epfl/disk/master/depth-save.pth",
-               "",
-               "Apache-2.0",
-               {},
-               {}});
-  // The two ALIKED files in ../shared/weights are byte-identical official
-  // copies, so their checksums are the official ones.
-  m.push_back({"aliked-n16",
-               "aliked-n16.pth",
-               aliked + "aliked-n16.pth",
-               "5be8704840ed662d9d8c561bf7279c222092674e7eb05fd0feab94899e9d82f2",
-               "BSD-3-Clause",
-               {"block1.conv1.weight", "desc_head.sf_conv.weight"},
-               {}});
-  m.push_back({"aliked-n16rot",
-               "aliked-n16rot.pth",
-               aliked + "aliked-n16rot.pth",
-               "",
-               "BSD-3-Clause",
-               {"block1.conv1.weight", "desc_head.sf_conv.weight"},
-               {}});
-  m.push_back({"aliked-t16",
-               "aliked-t16.pth",
-               aliked + "aliked-t16.pth",
-               "56782336919db220144a884e710e2b6af13b3b8f8da15b915a239078ab471085",
-               "BSD-3-Clause",
-               {"block1.conv1.weight", "desc_head.sf_conv.weight"},
-               {}});
-  m.push_back({"aliked-n32",
-               "aliked-n32.pth",
-               aliked + "aliked-n32.pth",
-               "",
-               "BSD-3-Clause",
-               {"block1.conv1.weight", "desc_head.sf_conv.weight"},
-               {}});
-  m.push_back({"xfeat",
-               "xfeat.pt",
-               "https://github.com/verlab/accelerated_features/raw/main/weights/xfeat.pt",
-               "",
-               "Apache-2.0",
-               {"skip1.1.weight", "keypoint_head.3.bias"},
-               {{"xfeat.pt", "771c4ea4172249ff67c41534bf3e777bb849e9043cbe7e58174907f09371f354",
-                 "reconstructed from a BatchNorm-folded ONNX export: same function up to fp32 "
-                 "rounding, other tensor values; fine_matcher.* absent (no semi-dense "
-                 "refinement)"}}});
-  m.push_back(
-      {"lighterglue",
-       "xfeat-lighterglue.pt",
-       "https://github.com/verlab/accelerated_features/raw/main/weights/xfeat-lighterglue.pt",
-       "",
-       "Apache-2.0",
-       {"matcher.input_proj.weight"},
-       {{"lighterglue_L3.pt", "566f4f37d8ca1523186e5763993307506656bbc3217cc9babff2b4f844f53035",
-         "partial: 3 of 6 layers (bit-exact from an ONNX export), no token confidence, no "
-         "extractor copy; use n_layers=3"}}});
-  m.push_back({"superpoint-lightglue",
-               "superpoint_lightglue.pth",
-               lightglue + "superpoint_lightglue.pth",
-               "",
-               "Apache-2.0",
-               lightglue_keys,
-               {}});
-  m.push_back({"disk-lightglue",
-               "disk_lightglue.pth",
-               lightglue + "disk_lightglue.pth",
-               "",
-               "Apache-2.0",
-               lightglue_keys,
-               {}});
-  m.push_back({"aliked-lightglue",
-               "aliked_lightglue.pth",
-               lightglue + "aliked_lightglue.pth",
-               "",
-               "Apache-2.0",
-               lightglue_keys,
-               {}});
-  m.push_back({"superglue-outdoor",
-               "superglue_outdoor.pth",
-               magicleap + "superglue_outdoor.pth",
-               "",
-               kMagicLeapLicence,
-               {"bin_score", "final_proj.weight"},
-               {}});
-  m.push_back({"superglue-indoor",
-               "superglue_indoor.pth",
-               magicleap + "superglue_indoor.pth",
-               "",
-               kMagicLeapLicence,
-               {"bin_score", "final_proj.weight"},
-               {}});
-  // The official LoFTR release is a Google Drive folder that curl cannot
-  // fetch; kornia's mirror serves the same Lightning checkpoint.
-  m.push_back({"loftr-outdoor",
-               "loftr_outdoor.ckpt",
-               "http://cmp.felk.cvut.cz/~mishkdmy/models/loftr_outdoor.ckpt",
-               "",
-               "Apache-2.0",
-               {"state_dict.matcher.backbone.conv1.weight"},
-               {}});
+  for (const ManifestRow& row : kExtractors) m.push_back(ToWeightInfo(row));
+  for (const ManifestRow& row : kMatchers) m.push_back(ToWeightInfo(row));
   return m;
 }
 
