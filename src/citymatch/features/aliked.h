@@ -6,7 +6,6 @@
 // SDDH deformable descriptor head.
 
 #include <cstdint>
-#include <map>
 #include <memory>
 #include <opencv2/core.hpp>
 #include <string>
@@ -14,14 +13,9 @@
 #include <vector>
 
 #include "citymatch/features/features.h"
-
-namespace at {
-class Tensor;
-}
+#include "citymatch/nn/torch_fwd.h"
 
 namespace citymatch {
-
-using StateDict = std::map<std::string, at::Tensor>;  // as in nn/checkpoint.h
 
 struct AlikedOptions {
   // "aliked-n16", "aliked-n16rot", "aliked-t16" or "aliked-n32".

@@ -1,8 +1,9 @@
 #include "citymatch/features/disk.h"
-#include "citymatch/nn/torch_threads.h"
 
 #include "citymatch/core/error.h"
-#include "citymatch/features/torch_util.h"
+#include "citymatch/features/torch_features.h"
+#include "citymatch/nn/torch_threads.h"
+#include "citymatch/nn/torch_util.h"
 
 namespace citymatch {
 
@@ -25,10 +26,14 @@ struct StageSpec {
 
 const std::vector<StageSpec>& StageSpecs() {
   static const std::vector<StageSpec> specs = {
-      {"unet.path_down.0.1.", 3, 16, false},  {"unet.path_down.1.1.", 16, 32, true},
-      {"unet.path_down.2.1.", 32, 64, true},  {"unet.path_down.3.1.", 64, 64, true},
-      {"unet.path_down.4.1.", 64, 64, true},  {"unet.path_up.0.conv.", 128, 64, true},
-      {"unet.path_up.1.conv.", 128, 64, true}, {"unet.path_up.2.conv.", 96, 64, true},
+      {"unet.path_down.0.1.", 3, 16, false},
+      {"unet.path_down.1.1.", 16, 32, true},
+      {"unet.path_down.2.1.", 32, 64, true},
+      {"unet.path_down.3.1.", 64, 64, true},
+      {"unet.path_down.4.1.", 64, 64, true},
+      {"unet.path_up.0.conv.", 128, 64, true},
+      {"unet.path_up.1.conv.", 128, 64, true},
+      {"unet.path_up.2.conv.", 96, 64, true},
       {"unet.path_up.3.conv.", 80, kDescriptorDim + 1, true}};
   return specs;
 }
@@ -106,7 +111,8 @@ Features Disk::Extract(const cv::Mat& rgb) const {
   const int64_t h = rgb.rows, w = rgb.cols;
   cv::Mat input = rgb.isContinuous() ? rgb : rgb.clone();
   // HWC bytes viewed as NCHW: a channels-last tensor without a copy.
-  torch::Tensor x = torch::from_blob(input.data, {1, h, w, 3}, torch::kFloat32).permute({0, 3, 1, 2});
+  torch::Tensor x =
+      torch::from_blob(input.data, {1, h, w, 3}, torch::kFloat32).permute({0, 3, 1, 2});
   x = options_.channels_last ? x.contiguous(at::MemoryFormat::ChannelsLast) : x.contiguous();
   if (options_.pad_to_16) {
     const int64_t ph = h % 16 ? 16 - h % 16 : 0;
@@ -130,16 +136,17 @@ Features Disk::Extract(const cv::Mat& rgb) const {
     bottom = RunStage(torch::cat({up, horizontal}, 1), S[5 + j]);
   }
   const torch::Tensor out = bottom.contiguous();
-  const torch::Tensor descriptors = out[0].slice(0, 0, kDescriptorDim).slice(1, 0, h).slice(2, 0, w);
+  const torch::Tensor descriptors =
+      out[0].slice(0, 0, kDescriptorDim).slice(1, 0, h).slice(2, 0, w);
   const torch::Tensor heat = out[0][kDescriptorDim].slice(0, 0, h).slice(1, 0, w).contiguous();
 
   // NMS: a pixel survives when it is the arg-max of its window.
   const int64_t win = options_.nms_window;
-  auto pooled = torch::max_pool2d_with_indices(heat.unsqueeze(0), {win, win}, {1, 1},
-                                               {win / 2, win / 2});
+  auto pooled =
+      torch::max_pool2d_with_indices(heat.unsqueeze(0), {win, win}, {1, 1}, {win / 2, win / 2});
   const torch::Tensor coords = torch::arange(h * w, torch::kLong).reshape({1, h, w});
-  const torch::Tensor nms =
-      (std::get<1>(pooled) == coords).logical_and(heat.unsqueeze(0) > options_.detection_threshold)[0];
+  const torch::Tensor nms = (std::get<1>(pooled) == coords)
+                                .logical_and(heat.unsqueeze(0) > options_.detection_threshold)[0];
   torch::Tensor yx = nms.nonzero();
   torch::Tensor logp = heat.masked_select(nms);
   if (options_.max_keypoints > 0 && logp.numel() > 0) {

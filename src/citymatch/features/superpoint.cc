@@ -1,8 +1,9 @@
 #include "citymatch/features/superpoint.h"
-#include "citymatch/nn/torch_threads.h"
 
 #include "citymatch/core/error.h"
-#include "citymatch/features/torch_util.h"
+#include "citymatch/features/torch_features.h"
+#include "citymatch/nn/torch_threads.h"
+#include "citymatch/nn/torch_util.h"
 
 namespace citymatch {
 
@@ -24,9 +25,9 @@ const char* const kLayerNames[] = {"conv1a", "conv1b", "conv2a", "conv2b", "conv
 const ParameterShapes& SuperPoint::OfficialParameters() {
   static const ParameterShapes shapes = [] {
     // (in, out, kernel) per layer.
-    const int64_t dims[12][3] = {{1, 64, 3},    {64, 64, 3},   {64, 64, 3},    {64, 64, 3},
-                                 {64, 128, 3},  {128, 128, 3}, {128, 128, 3},  {128, 128, 3},
-                                 {128, 256, 3}, {256, 65, 1},  {128, 256, 3},  {256, 256, 1}};
+    const int64_t dims[12][3] = {{1, 64, 3},    {64, 64, 3},   {64, 64, 3},   {64, 64, 3},
+                                 {64, 128, 3},  {128, 128, 3}, {128, 128, 3}, {128, 128, 3},
+                                 {128, 256, 3}, {256, 65, 1},  {128, 256, 3}, {256, 256, 1}};
     ParameterShapes s;
     for (int i = 0; i < 12; ++i) {
       const std::string n = kLayerNames[i];

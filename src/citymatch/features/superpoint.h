@@ -4,7 +4,7 @@
 #include <opencv2/core.hpp>
 
 #include "citymatch/features/features.h"
-#include "citymatch/features/torch_fwd.h"
+#include "citymatch/nn/torch_fwd.h"
 
 namespace citymatch {
 

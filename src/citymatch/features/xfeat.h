@@ -7,25 +7,19 @@
 // 64-d, bicubically interpolated and L2-normalised. Official state_dict key
 // names (XFeatModel); the fine_matcher keys are not needed.
 
-#include <map>
 #include <memory>
 #include <opencv2/core.hpp>
 #include <string>
 
 #include "citymatch/features/features.h"
-
-namespace at {
-class Tensor;
-}
+#include "citymatch/nn/torch_fwd.h"
 
 namespace citymatch {
 
-using StateDict = std::map<std::string, at::Tensor>;  // as in nn/checkpoint.h
-
 struct XFeatOptions {
-  int top_k = 4096;                 // the reference default
+  int top_k = 4096;  // the reference default
   float detection_threshold = 0.05f;
-  bool channels_last = true;        // convolutions in channels-last format
+  bool channels_last = true;  // convolutions in channels-last format
 };
 
 class XFeat {

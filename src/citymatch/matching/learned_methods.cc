@@ -17,7 +17,7 @@
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
 #include "citymatch/core/log.h"
-#include "citymatch/features/synthetic_weights.h"
+#include "citymatch/nn/synthetic_weights.h"
 #include "citymatch/core/timer.h"
 #include "citymatch/features/aliked.h"
 #include "citymatch/features/disk.h"

@@ -10,7 +10,7 @@
 
 #include "citymatch/core/error.h"
 #include "citymatch/datasets/hpatches.h"
-#include "citymatch/features/synthetic_weights.h"
+#include "citymatch/nn/synthetic_weights.h"
 #include "citymatch/features/xfeat.h"
 #include "citymatch/image/image.h"
 #include "citymatch/matching/lightglue.h"

@@ -7,7 +7,7 @@
 #include <cmath>
 
 #include "citymatch/core/error.h"
-#include "citymatch/features/torch_util.h"
+#include "citymatch/nn/torch_util.h"
 #include "citymatch/nn/checkpoint.h"
 #include "citymatch/nn/torch_threads.h"
 

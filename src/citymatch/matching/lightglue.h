@@ -4,7 +4,7 @@
 #include <string>
 
 #include "citymatch/features/features.h"
-#include "citymatch/features/torch_fwd.h"
+#include "citymatch/nn/torch_fwd.h"
 #include "citymatch/matching/matches.h"
 
 namespace citymatch {

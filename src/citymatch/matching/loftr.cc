@@ -9,7 +9,7 @@
 #include <vector>
 
 #include "citymatch/core/error.h"
-#include "citymatch/features/torch_util.h"
+#include "citymatch/nn/torch_util.h"
 #include "citymatch/nn/torch_threads.h"
 
 namespace citymatch {

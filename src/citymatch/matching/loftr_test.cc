@@ -16,7 +16,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "citymatch/core/error.h"
-#include "citymatch/features/synthetic_weights.h"
+#include "citymatch/nn/synthetic_weights.h"
 #include "citymatch/nn/checkpoint.h"
 
 namespace citymatch {

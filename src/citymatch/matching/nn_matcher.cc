@@ -4,7 +4,7 @@
 #include <torch/torch.h>
 
 #include "citymatch/core/error.h"
-#include "citymatch/features/torch_fwd.h"
+#include "citymatch/nn/torch_fwd.h"
 
 namespace citymatch {
 namespace {

@@ -3,7 +3,7 @@
 #include <memory>
 #include <string>
 
-#include "citymatch/features/torch_fwd.h"
+#include "citymatch/nn/torch_fwd.h"
 #include "citymatch/matching/method.h"
 
 namespace citymatch {

@@ -5,7 +5,7 @@
 #include <vector>
 
 #include "citymatch/features/features.h"
-#include "citymatch/features/torch_fwd.h"
+#include "citymatch/nn/torch_fwd.h"
 #include "citymatch/matching/matches.h"
 
 namespace citymatch {

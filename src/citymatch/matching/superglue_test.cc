@@ -14,7 +14,7 @@
 
 #include "citymatch/core/error.h"
 #include "citymatch/core/timer.h"
-#include "citymatch/features/synthetic_weights.h"
+#include "citymatch/nn/synthetic_weights.h"
 #include "citymatch/nn/checkpoint.h"
 
 namespace citymatch {

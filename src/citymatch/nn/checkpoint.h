@@ -2,13 +2,11 @@
 
 #include <torch/torch.h>
 
-#include <map>
 #include <string>
 
-namespace citymatch {
+#include "citymatch/nn/torch_fwd.h"
 
-// A flat map of parameter / buffer names to CPU tensors.
-using StateDict = std::map<std::string, torch::Tensor>;
+namespace citymatch {
 
 // Reads a PyTorch checkpoint file directly, without Python: the zip format
 // (torch >= 1.6) and the legacy pickle format; OrderedDict state_dicts;

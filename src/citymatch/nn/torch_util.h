@@ -1,15 +1,15 @@
 #pragma once
 
-// Helpers shared by the LibTorch extractors. Include only from .cc files:
-// it pulls in <torch/torch.h>.
+// Helpers shared by the LibTorch extractors and matchers. Include only from
+// .cc files: it pulls in <torch/torch.h>.
 
 #include <torch/torch.h>
 
-#include <opencv2/core.hpp>
+#include <cstdint>
 #include <string>
+#include <vector>
 
-#include "citymatch/features/features.h"
-#include "citymatch/features/torch_fwd.h"
+#include "citymatch/nn/torch_fwd.h"
 
 namespace citymatch {
 namespace internal {
@@ -27,10 +27,6 @@ void CheckParameters(const StateDict& dict, const std::string& model,
 
 // F.normalize(x, p=2, dim): x / max(||x||, 1e-12).
 torch::Tensor L2Normalize(const torch::Tensor& x, int64_t dim);
-
-// (N, 2) float xy, (N) float scores, (N, D) float descriptors -> Features.
-Features ToFeatures(const torch::Tensor& xy, const torch::Tensor& scores,
-                    const torch::Tensor& descriptors, int width, int height);
 
 }  // namespace internal
 }  // namespace citymatch

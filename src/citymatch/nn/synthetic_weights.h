@@ -1,6 +1,6 @@
 #pragma once
 
-#include "citymatch/features/torch_fwd.h"
+#include "citymatch/nn/torch_fwd.h"
 
 namespace citymatch {
 

@@ -1,7 +1,7 @@
 #pragma once
 
-// Torch-free declarations for the learned extractors' public headers, so
-// that code using SuperPoint / DISK does not have to compile <torch/...>.
+// Torch-free declarations for the public headers of the learned extractors
+// and matchers, so that code using them does not have to compile <torch/...>.
 
 #include <cstdint>
 #include <map>
@@ -15,11 +15,11 @@ class Tensor;
 
 namespace citymatch {
 
-// The same alias as in citymatch/nn/checkpoint.h (torch::Tensor is at::Tensor).
+// A flat map of parameter / buffer names to CPU tensors (torch::Tensor is
+// at::Tensor).
 using StateDict = std::map<std::string, at::Tensor>;
 
 // Parameter names and shapes in the official state_dict order.
 using ParameterShapes = std::vector<std::pair<std::string, std::vector<int64_t>>>;
-
 
 }  // namespace citymatch

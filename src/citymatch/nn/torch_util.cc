@@ -1,4 +1,4 @@
-#include "citymatch/features/torch_util.h"
+#include "citymatch/nn/torch_util.h"
 
 #include <sstream>
 
@@ -53,26 +53,6 @@ torch::Tensor TakeParameter(const StateDict& dict, const std::string& model,
 torch::Tensor L2Normalize(const torch::Tensor& x, int64_t dim) {
   namespace F = torch::nn::functional;
   return F::normalize(x, F::NormalizeFuncOptions().p(2).dim(dim));
-}
-
-Features ToFeatures(const torch::Tensor& xy, const torch::Tensor& scores,
-                    const torch::Tensor& descriptors, int width, int height) {
-  Features f;
-  const torch::Tensor xy_c = xy.to(torch::kFloat32).contiguous();
-  const torch::Tensor s_c = scores.to(torch::kFloat32).contiguous();
-  const torch::Tensor d_c = descriptors.to(torch::kFloat32).contiguous();
-  const int64_t n = xy_c.size(0);
-  const float* p = xy_c.data_ptr<float>();
-  const float* s = s_c.data_ptr<float>();
-  f.keypoints.resize(n);
-  f.scores.assign(s, s + n);
-  for (int64_t i = 0; i < n; ++i) f.keypoints[i] = Eigen::Vector2d(p[2 * i], p[2 * i + 1]);
-  const int dim = static_cast<int>(d_c.size(1));
-  f.descriptors = cv::Mat(static_cast<int>(n), dim, CV_32F);
-  if (n > 0) std::memcpy(f.descriptors.data, d_c.data_ptr<float>(), sizeof(float) * n * dim);
-  f.image_width = width;
-  f.image_height = height;
-  return f;
 }
 
 }  // namespace internal

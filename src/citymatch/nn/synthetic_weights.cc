@@ -1,4 +1,4 @@
-#include "citymatch/features/synthetic_weights.h"
+#include "citymatch/nn/synthetic_weights.h"
 
 #include <torch/torch.h>
 
@@ -21,8 +21,8 @@ StateDict SyntheticStateDict(const ParameterShapes& shapes) {
     for (int64_t k = 0; k < n; ++k) {
       // Plain double arithmetic in the script's order; ISO mode (no
       // -ffp-contract=fast) keeps the compiler from fusing into FMAs.
-      const double x = 43758.5453 * std::sin(0.37 * static_cast<double>(k) +
-                                             0.11 * static_cast<double>(i));
+      const double x =
+          43758.5453 * std::sin(0.37 * static_cast<double>(k) + 0.11 * static_cast<double>(i));
       const double u = 2.0 * (x - std::floor(x)) - 1.0;
       double v;
       if (is_bias) {
