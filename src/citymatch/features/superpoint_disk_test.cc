@@ -10,9 +10,9 @@
 #include "citymatch/core/timer.h"
 #include "citymatch/features/disk.h"
 #include "citymatch/features/superpoint.h"
-#include "citymatch/nn/synthetic_weights.h"
 #include "citymatch/image/image.h"
 #include "citymatch/nn/checkpoint.h"
+#include "citymatch/nn/synthetic_weights.h"
 
 namespace citymatch {
 namespace {

@@ -17,7 +17,6 @@
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
 #include "citymatch/core/log.h"
-#include "citymatch/nn/synthetic_weights.h"
 #include "citymatch/core/timer.h"
 #include "citymatch/features/aliked.h"
 #include "citymatch/features/disk.h"
@@ -30,6 +29,7 @@
 #include "citymatch/matching/registry_internal.h"
 #include "citymatch/matching/superglue.h"
 #include "citymatch/nn/checkpoint.h"
+#include "citymatch/nn/synthetic_weights.h"
 #include "citymatch/nn/weights.h"
 
 namespace citymatch {

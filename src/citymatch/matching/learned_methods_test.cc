@@ -10,7 +10,6 @@
 
 #include "citymatch/core/error.h"
 #include "citymatch/datasets/hpatches.h"
-#include "citymatch/nn/synthetic_weights.h"
 #include "citymatch/features/xfeat.h"
 #include "citymatch/image/image.h"
 #include "citymatch/matching/lightglue.h"
@@ -18,6 +17,7 @@
 #include "citymatch/matching/method.h"
 #include "citymatch/matching/registry_internal.h"
 #include "citymatch/nn/checkpoint.h"
+#include "citymatch/nn/synthetic_weights.h"
 #include "citymatch/nn/weights.h"
 
 namespace citymatch {

@@ -4,8 +4,8 @@
 #include <string>
 
 #include "citymatch/features/features.h"
-#include "citymatch/nn/torch_fwd.h"
 #include "citymatch/matching/matches.h"
+#include "citymatch/nn/torch_fwd.h"
 
 namespace citymatch {
 

@@ -17,8 +17,8 @@
 #include <nlohmann/json.hpp>
 
 #include "citymatch/core/error.h"
-#include "citymatch/nn/synthetic_weights.h"
 #include "citymatch/nn/checkpoint.h"
+#include "citymatch/nn/synthetic_weights.h"
 #include "citymatch/nn/torch_fixture_test_util.h"
 
 namespace citymatch {

@@ -9,8 +9,8 @@
 #include <vector>
 
 #include "citymatch/core/error.h"
-#include "citymatch/nn/torch_util.h"
 #include "citymatch/nn/torch_threads.h"
+#include "citymatch/nn/torch_util.h"
 
 namespace citymatch {
 

@@ -16,8 +16,8 @@
 #include <opencv2/imgproc.hpp>
 
 #include "citymatch/core/error.h"
-#include "citymatch/nn/synthetic_weights.h"
 #include "citymatch/nn/checkpoint.h"
+#include "citymatch/nn/synthetic_weights.h"
 
 namespace citymatch {
 namespace {

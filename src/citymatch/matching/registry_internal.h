@@ -3,8 +3,8 @@
 #include <memory>
 #include <string>
 
-#include "citymatch/nn/torch_fwd.h"
 #include "citymatch/matching/method.h"
+#include "citymatch/nn/torch_fwd.h"
 
 namespace citymatch {
 namespace internal {

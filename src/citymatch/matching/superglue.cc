@@ -9,9 +9,9 @@
 #include <limits>
 
 #include "citymatch/core/error.h"
-#include "citymatch/nn/torch_util.h"
 #include "citymatch/nn/checkpoint.h"
 #include "citymatch/nn/torch_threads.h"
+#include "citymatch/nn/torch_util.h"
 
 namespace citymatch {
 

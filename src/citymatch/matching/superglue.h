@@ -5,8 +5,8 @@
 #include <vector>
 
 #include "citymatch/features/features.h"
-#include "citymatch/nn/torch_fwd.h"
 #include "citymatch/matching/matches.h"
+#include "citymatch/nn/torch_fwd.h"
 
 namespace citymatch {
 

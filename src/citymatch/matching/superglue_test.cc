@@ -14,8 +14,8 @@
 
 #include "citymatch/core/error.h"
 #include "citymatch/core/timer.h"
-#include "citymatch/nn/synthetic_weights.h"
 #include "citymatch/nn/checkpoint.h"
+#include "citymatch/nn/synthetic_weights.h"
 
 namespace citymatch {
 namespace {
