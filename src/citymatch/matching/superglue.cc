@@ -149,9 +149,10 @@ inline float VecExp(float x) {
 }
 
 // u_i = log_mu_i - logsumexp_j(Z_ij + v_j), rows [r0, r1).
-__attribute__((target_clones("avx2", "default"))) void SinkhornRows(
-    const float* z, int64_t cols, const float* v, const float* log_mu, float* u, int64_t r0,
-    int64_t r1) {
+__attribute__((target_clones("avx2", "default"))) void SinkhornRows(const float* z, int64_t cols,
+                                                                    const float* v,
+                                                                    const float* log_mu, float* u,
+                                                                    int64_t r0, int64_t r1) {
   for (int64_t i = r0; i < r1; ++i) {
     const float* row = z + i * cols;
     float mx = -std::numeric_limits<float>::infinity();
@@ -168,9 +169,11 @@ __attribute__((target_clones("avx2", "default"))) void SinkhornRows(
 
 // v_j = log_nu_j - logsumexp_i(Z_ij + u_i), columns [c0, c1); mx and sum
 // are scratch of c1 - c0 floats.
-__attribute__((target_clones("avx2", "default"))) void SinkhornCols(
-    const float* z, int64_t rows, int64_t cols, const float* u, const float* log_nu, float* v,
-    int64_t c0, int64_t c1, float* mx, float* sum) {
+__attribute__((target_clones("avx2", "default"))) void SinkhornCols(const float* z, int64_t rows,
+                                                                    int64_t cols, const float* u,
+                                                                    const float* log_nu, float* v,
+                                                                    int64_t c0, int64_t c1,
+                                                                    float* mx, float* sum) {
   const int64_t w = c1 - c0;
   for (int64_t j = 0; j < w; ++j) {
     mx[j] = -std::numeric_limits<float>::infinity();
@@ -204,6 +207,13 @@ struct SuperGlue::Net {
   std::vector<GnnLayer> layers;
   Linear final_proj;
   float bin_score = 1.0f;
+
+  // (2d, n0 + n1): rows [0, d) the descriptors plus their keypoint encoding,
+  // rows [d, 2d) room for the merged message.
+  torch::Tensor InitialState(const Features& f0, const Features& f1, float keypoint_offset) const;
+  void RunGnn(const torch::Tensor& stacked, int64_t n0, int64_t n1) const;
+  // The (n0, n1) scores of the final projections.
+  torch::Tensor Scores(const torch::Tensor& desc, int64_t n0, int64_t n1) const;
 };
 
 ParameterShapes SuperGlue::OfficialParameters() { return ParametersOf(Architecture()); }
@@ -306,42 +316,28 @@ void EncoderInput(const Features& f, float offset, float* x, float* y, float* s)
 
 }  // namespace
 
-SuperGlueOutput SuperGlue::Forward(const Features& f0, const Features& f1) const {
-  const Net& net = *net_;
-  const int64_t d = net.arch.dim, dh = d / kHeads;
-  CheckFeatures(f0, d, "0");
-  CheckFeatures(f1, d, "1");
+torch::Tensor SuperGlue::Net::InitialState(const Features& f0, const Features& f1,
+                                           float keypoint_offset) const {
+  const int64_t d = arch.dim;
   const int64_t n0 = static_cast<int64_t>(f0.size()), n1 = static_cast<int64_t>(f1.size());
-  SuperGlueOutput out;
-  out.matches0.assign(n0, -1);
-  out.matches1.assign(n1, -1);
-  out.scores0.assign(n0, 0.0f);
-  out.scores1.assign(n1, 0.0f);
-  if (n0 == 0 || n1 == 0) return out;
-
-  torch::NoGradGuard no_grad;
   const int64_t nt = n0 + n1;
   // Both images side by side as columns: every weight is shared, so each
   // projection is one GEMM over n0 + n1 points.
   torch::Tensor enc_in = torch::empty({3, nt}, torch::kFloat32);
   {
     float* p = enc_in.data_ptr<float>();
-    EncoderInput(f0, options_.keypoint_offset, p, p + nt, p + 2 * nt);
-    EncoderInput(f1, options_.keypoint_offset, p + n0, p + nt + n0, p + 2 * nt + n0);
+    EncoderInput(f0, keypoint_offset, p, p + nt, p + 2 * nt);
+    EncoderInput(f1, keypoint_offset, p + n0, p + nt + n0, p + 2 * nt + n0);
   }
   torch::Tensor x = enc_in;
-  for (size_t i = 0; i < net.encoder.size(); ++i) {
-    x = Apply(net.encoder[i], x);
-    if (i < net.encoder_bn.size()) x = ApplyBatchNormRelu(net.encoder_bn[i], x);
+  for (size_t i = 0; i < encoder.size(); ++i) {
+    x = Apply(encoder[i], x);
+    if (i < encoder_bn.size()) x = ApplyBatchNormRelu(encoder_bn[i], x);
   }
   // desc and the merged message share one (2d, nt) buffer, the input of the
-  // layer MLP, so the reference's cat([x, message]) costs no copy. All
-  // large buffers are allocated once per call (at 2048 points the attention
-  // matrices are 64 MB; fresh ones per layer cost more in page faults than
-  // the softmax itself).
+  // layer MLP, so the reference's cat([x, message]) costs no copy.
   torch::Tensor stacked = torch::empty({2 * d, nt}, torch::kFloat32);
   torch::Tensor desc = stacked.narrow(0, 0, d);
-  torch::Tensor merged = stacked.narrow(0, d, d);
   auto put = [&](const Features& f, int64_t off, int64_t n) {
     const cv::Mat m = f.descriptors.isContinuous() ? f.descriptors : f.descriptors.clone();
     torch::Tensor t = torch::from_blob(const_cast<uchar*>(m.data), {n, d}, torch::kFloat32);
@@ -350,68 +346,101 @@ SuperGlueOutput SuperGlue::Forward(const Features& f0, const Features& f1) const
   put(f0, 0, n0);
   put(f1, n0, n1);
   desc.add_(x);
+  return stacked;
+}
 
+void SuperGlue::Net::RunGnn(const torch::Tensor& stacked, int64_t n0, int64_t n1) const {
+  const int64_t d = arch.dim, dh = d / kHeads, nt = n0 + n1;
+  torch::Tensor desc = stacked.narrow(0, 0, d);
+  torch::Tensor merged = stacked.narrow(0, d, d);
   const int64_t off[2] = {0, n0}, cnt[2] = {n0, n1};
   const int64_t nmax = std::max(n0, n1);
+  // All large buffers are allocated once per call (at 2048 points the
+  // attention matrices are 64 MB; fresh ones per layer cost more in page
+  // faults than the softmax itself).
   torch::Tensor message = torch::empty({d, nt}, torch::kFloat32);
   torch::Tensor qkv = torch::empty({3 * d, nt}, torch::kFloat32);
   torch::Tensor sim_buf = torch::empty({kHeads * nmax * nmax}, torch::kFloat32);
   torch::Tensor prob_buf = torch::empty({kHeads * nmax * nmax}, torch::kFloat32);
-  for (const GnnLayer& g : net.layers) {
+  for (const GnnLayer& g : layers) {
     torch::addmm_out(qkv, g.qkv.bias.unsqueeze(1), g.qkv.weight, desc);
     for (int i = 0; i < 2; ++i) {
       const int src = g.cross ? 1 - i : i;
       const int64_t n = cnt[i], m = cnt[src];
       const torch::Tensor q = qkv.narrow(0, 0, d).narrow(1, off[i], n).view({kHeads, dh, n});
       const torch::Tensor k = qkv.narrow(0, d, d).narrow(1, off[src], m).view({kHeads, dh, m});
-      const torch::Tensor v =
-          qkv.narrow(0, 2 * d, d).narrow(1, off[src], m).view({kHeads, dh, m});
+      const torch::Tensor v = qkv.narrow(0, 2 * d, d).narrow(1, off[src], m).view({kHeads, dh, m});
       torch::Tensor sim = sim_buf.narrow(0, 0, kHeads * n * m).view({kHeads, n, m});
       torch::Tensor prob = prob_buf.narrow(0, 0, kHeads * n * m).view({kHeads, n, m});
       torch::bmm_out(sim, q.transpose(1, 2), k);
       at::_softmax_out(prob, sim, -1, false);
-      message.narrow(1, off[i], n)
-          .view({kHeads, dh, n})
-          .copy_(torch::bmm(v, prob.transpose(1, 2)));
+      message.narrow(1, off[i], n).view({kHeads, dh, n}).copy_(torch::bmm(v, prob.transpose(1, 2)));
     }
     torch::addmm_out(merged, g.merge.bias.unsqueeze(1), g.merge.weight, message);
     torch::Tensor hidden = ApplyBatchNormRelu(g.bn, Apply(g.mlp0, stacked));
     desc.add_(Apply(g.mlp1, hidden));
   }
-  const torch::Tensor mdesc = Apply(net.final_proj, desc);
-  const torch::Tensor scores =
-      torch::mm(mdesc.narrow(1, 0, n0).t(), mdesc.narrow(1, n0, n1)).div_(std::sqrt(double(d)));
+}
 
-  // Log-space Sinkhorn on the couplings with a dustbin row and column.
+torch::Tensor SuperGlue::Net::Scores(const torch::Tensor& desc, int64_t n0, int64_t n1) const {
+  const int64_t d = arch.dim;
+  const torch::Tensor mdesc = Apply(final_proj, desc);
+  return torch::mm(mdesc.narrow(1, 0, n0).t(), mdesc.narrow(1, n0, n1)).div_(std::sqrt(double(d)));
+}
+
+namespace {
+
+// The log-space Sinkhorn solution: couplings z with a dustbin row and
+// column, potentials u (rows) and v (columns), and the normalisation.
+struct Transport {
+  torch::Tensor z;
+  std::vector<float> u, v;
+  float norm = 0.0f;
+};
+
+Transport Sinkhorn(const torch::Tensor& scores, float bin_score, int iterations) {
+  const int64_t n0 = scores.size(0), n1 = scores.size(1);
   const int64_t rows = n0 + 1, cols = n1 + 1;
-  torch::Tensor z_t = torch::empty({rows, cols}, torch::kFloat32);
-  z_t.narrow(0, 0, n0).narrow(1, 0, n1).copy_(scores);
-  z_t.narrow(0, 0, n0).narrow(1, n1, 1).fill_(net.bin_score);
-  z_t.narrow(0, n0, 1).fill_(net.bin_score);
-  const float* z = z_t.data_ptr<float>();
+  Transport t;
+  t.z = torch::empty({rows, cols}, torch::kFloat32);
+  t.z.narrow(0, 0, n0).narrow(1, 0, n1).copy_(scores);
+  t.z.narrow(0, 0, n0).narrow(1, n1, 1).fill_(bin_score);
+  t.z.narrow(0, n0, 1).fill_(bin_score);
+  const float* z = t.z.data_ptr<float>();
   const float fm = static_cast<float>(n0), fn = static_cast<float>(n1);
-  const float norm = -std::log(fm + fn);
-  std::vector<float> log_mu(rows, norm), log_nu(cols, norm);
-  log_mu[n0] = std::log(fn) + norm;
-  log_nu[n1] = std::log(fm) + norm;
-  std::vector<float> u(rows, 0.0f), v(cols, 0.0f);
+  t.norm = -std::log(fm + fn);
+  std::vector<float> log_mu(rows, t.norm), log_nu(cols, t.norm);
+  log_mu[n0] = std::log(fn) + t.norm;
+  log_nu[n1] = std::log(fm) + t.norm;
+  t.u.assign(rows, 0.0f);
+  t.v.assign(cols, 0.0f);
+  float* u = t.u.data();
+  float* v = t.v.data();
   constexpr int64_t kColBlock = 256;
   const int64_t col_blocks = (cols + kColBlock - 1) / kColBlock;
-  for (int it = 0; it < options_.sinkhorn_iterations; ++it) {
+  for (int it = 0; it < iterations; ++it) {
     at::parallel_for(0, rows, 16, [&](int64_t r0, int64_t r1) {
-      SinkhornRows(z, cols, v.data(), log_mu.data(), u.data(), r0, r1);
+      SinkhornRows(z, cols, v, log_mu.data(), u, r0, r1);
     });
     at::parallel_for(0, col_blocks, 1, [&](int64_t b0, int64_t b1) {
       float mx[kColBlock], sum[kColBlock];
       for (int64_t b = b0; b < b1; ++b) {
         const int64_t c0 = b * kColBlock, c1 = std::min(cols, c0 + kColBlock);
-        SinkhornCols(z, rows, cols, u.data(), log_nu.data(), v.data(), c0, c1, mx, sum);
+        SinkhornCols(z, rows, cols, u, log_nu.data(), v, c0, c1, mx, sum);
       }
     });
   }
+  return t;
+}
 
-  // Z + u + v - norm over the real rows/columns: row and column maxima
-  // (first index on ties, as torch.max).
+// Z + u + v - norm over the real rows/columns: row and column maxima
+// (first index on ties, as torch.max), then the mutual check and threshold.
+void MutualMatches(const Transport& t, float match_threshold, SuperGlueOutput* out) {
+  const int64_t n0 = t.z.size(0) - 1, n1 = t.z.size(1) - 1, cols = n1 + 1;
+  const float* z = t.z.data_ptr<float>();
+  const std::vector<float>& u = t.u;
+  const std::vector<float>& v = t.v;
+  const float norm = t.norm;
   std::vector<float> max0(n0, -std::numeric_limits<float>::infinity());
   std::vector<int> idx0(n0, 0), idx1(n1, 0);
   std::vector<float> max1(n1, -std::numeric_limits<float>::infinity());
@@ -436,15 +465,38 @@ SuperGlueOutput SuperGlue::Forward(const Features& f0, const Features& f1) const
   std::vector<char> valid0(n0, 0);
   for (int64_t i = 0; i < n0; ++i) {
     if (idx1[idx0[i]] != i) continue;  // not mutual
-    out.scores0[i] = std::exp(max0[i]);
-    valid0[i] = out.scores0[i] > options_.match_threshold;
-    if (valid0[i]) out.matches0[i] = idx0[i];
+    out->scores0[i] = std::exp(max0[i]);
+    valid0[i] = out->scores0[i] > match_threshold;
+    if (valid0[i]) out->matches0[i] = idx0[i];
   }
   for (int64_t j = 0; j < n1; ++j) {
     if (idx0[idx1[j]] != j) continue;
-    out.scores1[j] = out.scores0[idx1[j]];
-    if (valid0[idx1[j]]) out.matches1[j] = idx1[j];
+    out->scores1[j] = out->scores0[idx1[j]];
+    if (valid0[idx1[j]]) out->matches1[j] = idx1[j];
   }
+}
+
+}  // namespace
+
+SuperGlueOutput SuperGlue::Forward(const Features& f0, const Features& f1) const {
+  const Net& net = *net_;
+  const int64_t d = net.arch.dim;
+  CheckFeatures(f0, d, "0");
+  CheckFeatures(f1, d, "1");
+  const int64_t n0 = static_cast<int64_t>(f0.size()), n1 = static_cast<int64_t>(f1.size());
+  SuperGlueOutput out;
+  out.matches0.assign(n0, -1);
+  out.matches1.assign(n1, -1);
+  out.scores0.assign(n0, 0.0f);
+  out.scores1.assign(n1, 0.0f);
+  if (n0 == 0 || n1 == 0) return out;
+
+  torch::NoGradGuard no_grad;
+  const torch::Tensor stacked = net.InitialState(f0, f1, options_.keypoint_offset);
+  net.RunGnn(stacked, n0, n1);
+  const torch::Tensor scores = net.Scores(stacked.narrow(0, 0, d), n0, n1);
+  const Transport t = Sinkhorn(scores, net.bin_score, options_.sinkhorn_iterations);
+  MutualMatches(t, options_.match_threshold, &out);
   return out;
 }
 
