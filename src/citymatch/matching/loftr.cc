@@ -124,6 +124,10 @@ struct Loftr::Net {
   EncoderLayer coarse[kCoarseLayers];
   torch::Tensor down_w, down_b, merge_w, merge_b;
   EncoderLayer fine[kFineLayers];
+
+  // The fine windows [2M, 25, C] merged with their cells' coarse features
+  // [2M, coarse C], down-projected.
+  torch::Tensor FineInput(const torch::Tensor& windows, const torch::Tensor& coarse) const;
 };
 
 namespace {
@@ -387,9 +391,10 @@ torch::Tensor FineWindows(const torch::Tensor& fine, const std::vector<int64_t>&
                           int64_t wc) {
   const int64_t c = fine.size(0), pad = kWindow / 2;
   const int64_t stride = 4;  // hw_f / hw_c
-  const torch::Tensor hwc = torch::constant_pad_nd(fine.permute({1, 2, 0}), {0, 0, pad, pad, pad, pad})
-                                .contiguous()
-                                .view({-1, c});
+  const torch::Tensor hwc =
+      torch::constant_pad_nd(fine.permute({1, 2, 0}), {0, 0, pad, pad, pad, pad})
+          .contiguous()
+          .view({-1, c});
   const int64_t wp = fine.size(2) + 2 * pad;
   const int64_t m = static_cast<int64_t>(cells.size());
   torch::Tensor index = torch::empty({m * kWindow * kWindow}, torch::kInt64);
@@ -404,73 +409,61 @@ torch::Tensor FineWindows(const torch::Tensor& fine, const std::vector<int64_t>&
 }
 
 torch::Tensor IndexRows(const torch::Tensor& tokens, const std::vector<int64_t>& ids) {
-  const torch::Tensor idx =
-      torch::from_blob(const_cast<int64_t*>(ids.data()), {static_cast<int64_t>(ids.size())},
-                       torch::kInt64);
+  const torch::Tensor idx = torch::from_blob(const_cast<int64_t*>(ids.data()),
+                                             {static_cast<int64_t>(ids.size())}, torch::kInt64);
   return tokens[0].index_select(0, idx);
 }
 
-}  // namespace
-
-LoftrMatches Loftr::Match(const cv::Mat& gray0, const cv::Mat& gray1) const {
-  for (const cv::Mat* g : {&gray0, &gray1}) {
-    if (g->empty() || g->type() != CV_32F) {
-      ThrowError("LoFTR: Match expects non-empty CV_32F grayscale images");
-    }
-    if (g->rows % 8 != 0 || g->cols % 8 != 0) {
-      ThrowError("LoFTR: image sides must be multiples of 8, got " + std::to_string(g->cols) +
-                 "x" + std::to_string(g->rows));
-    }
+void CheckImage(const cv::Mat& g) {
+  if (g.empty() || g.type() != CV_32F) {
+    ThrowError("LoFTR: Match expects non-empty CV_32F grayscale images");
   }
-  c10::InferenceMode inference;
-  const Net& n = *net_;
-  auto to_tensor = [&](const cv::Mat& g) {
-    cv::Mat c = g.isContinuous() ? g : g.clone();
-    torch::Tensor t = torch::from_blob(c.data, {1, 1, g.rows, g.cols}, torch::kFloat32).clone();
-    // One channel: NCHW and NHWC are the same bytes; the tag selects the
-    // channels-last convolution kernels.
-    if (options_.channels_last) t = t.contiguous(at::MemoryFormat::ChannelsLast);
-    return t;
-  };
+  if (g.rows % 8 != 0 || g.cols % 8 != 0) {
+    ThrowError("LoFTR: image sides must be multiples of 8, got " + std::to_string(g.cols) + "x" +
+               std::to_string(g.rows));
+  }
+}
+
+torch::Tensor ImageTensor(const cv::Mat& g, bool channels_last) {
+  cv::Mat c = g.isContinuous() ? g : g.clone();
+  torch::Tensor t = torch::from_blob(c.data, {1, 1, g.rows, g.cols}, torch::kFloat32).clone();
+  // One channel: NCHW and NHWC are the same bytes; the tag selects the
+  // channels-last convolution kernels.
+  if (channels_last) t = t.contiguous(at::MemoryFormat::ChannelsLast);
+  return t;
+}
+
+// Coarse maps [1, C, h, w] and fine maps [C, hf, wf] of both images.
+struct FeatureMaps {
   torch::Tensor c0, c1, f0, f1;
+};
+
+FeatureMaps RunBackbone(const BackboneWeights& bb, const cv::Mat& gray0, const cv::Mat& gray1,
+                        bool channels_last) {
+  FeatureMaps maps;
   if (gray0.size() == gray1.size()) {  // one batch, as the reference
-    auto [c, f] = Backbone(n.bb, torch::cat({to_tensor(gray0), to_tensor(gray1)}, 0));
-    c0 = c.slice(0, 0, 1);
-    c1 = c.slice(0, 1, 2);
-    f0 = f[0];
-    f1 = f[1];
+    auto [c, f] = Backbone(
+        bb, torch::cat({ImageTensor(gray0, channels_last), ImageTensor(gray1, channels_last)}, 0));
+    maps.c0 = c.slice(0, 0, 1);
+    maps.c1 = c.slice(0, 1, 2);
+    maps.f0 = f[0];
+    maps.f1 = f[1];
   } else {
-    auto [ca, fa] = Backbone(n.bb, to_tensor(gray0));
-    auto [cb, fb] = Backbone(n.bb, to_tensor(gray1));
-    c0 = ca;
-    c1 = cb;
-    f0 = fa[0];
-    f1 = fb[0];
+    auto [ca, fa] = Backbone(bb, ImageTensor(gray0, channels_last));
+    auto [cb, fb] = Backbone(bb, ImageTensor(gray1, channels_last));
+    maps.c0 = ca;
+    maps.c1 = cb;
+    maps.f0 = fa[0];
+    maps.f1 = fb[0];
   }
-  const int64_t h0 = c0.size(2), w0 = c0.size(3), h1 = c1.size(2), w1 = c1.size(3);
-  torch::Tensor t0 = ToTokens(c0), t1 = ToTokens(c1);
-  c0 = c1 = torch::Tensor();
-  Transformer(n.coarse, kCoarseLayers, t0, t1);
+  return maps;
+}
 
-  const CoarseMatches cm = CoarseMatching(t0, t1, h0, w0, h1, w1, options_.coarse_threshold);
-  const int64_t m = static_cast<int64_t>(cm.i.size());
-  LoftrMatches out;
-  if (m == 0) return out;
-
-  // Fine preprocessing: windows + projected coarse features, merged.
-  torch::Tensor win = torch::cat({FineWindows(f0, cm.i, w0), FineWindows(f1, cm.j, w1)}, 0);
-  f0 = f1 = torch::Tensor();
-  const torch::Tensor ctx =
-      torch::linear(torch::cat({IndexRows(t0, cm.i), IndexRows(t1, cm.j)}, 0), n.down_w,
-                    n.down_b);
-  const int64_t ww = kWindow * kWindow;
-  win = torch::linear(torch::cat({win, ctx.unsqueeze(1).repeat({1, ww, 1})}, -1), n.merge_w,
-                      n.merge_b);
-  torch::Tensor w0f = win.slice(0, 0, m), w1f = win.slice(0, m, 2 * m);
-  Transformer(n.fine, kFineLayers, w0f, w1f);
-
-  // Fine matching: softmax heatmap of the centre feature of window 0 over
-  // window 1, its spatial expectation in [-1, 1].
+// Fine matching: softmax heatmap of the centre feature of window 0 over
+// window 1, its spatial expectation in [-1, 1]: x and y, [1, M] each.
+std::pair<torch::Tensor, torch::Tensor> FineExpectation(const torch::Tensor& w0f,
+                                                        const torch::Tensor& w1f) {
+  const int64_t m = w0f.size(0), ww = kWindow * kWindow;
   const torch::Tensor centre = w0f.select(1, ww / 2);
   const torch::Tensor sim = torch::einsum("mc,mrc->mr", {centre, w1f});
   const double temp = 1.0 / std::sqrt(static_cast<double>(kFineDim));
@@ -483,22 +476,28 @@ LoftrMatches Loftr::Match(const cv::Mat& gray0, const cv::Mat& gray1) const {
       pos_y.data_ptr<float>()[r * kWindow + c] = g[r];
     }
   }
-  const torch::Tensor ex = torch::sum(pos_x * heat, -1).contiguous();
-  const torch::Tensor ey = torch::sum(pos_y * heat, -1).contiguous();
+  return {torch::sum(pos_x * heat, -1).contiguous(), torch::sum(pos_y * heat, -1).contiguous()};
+}
+
+// Pixel positions of the coarse matches refined by the fine expectation
+// (ex, ey), the top max_matches by confidence when there are more.
+LoftrMatches ToPixels(const CoarseMatches& cm, const torch::Tensor& ex, const torch::Tensor& ey,
+                      int rows0, int64_t h0, int64_t w0, int64_t w1, int max_matches) {
+  const int64_t m = static_cast<int64_t>(cm.i.size());
   const float* px = ex.data_ptr<float>();
   const float* py = ey.data_ptr<float>();
-
   // Coarse cell centres scaled by image0's coarse stride (as the reference),
   // image 1 refined by (W // 2) * fine stride = 4 px per unit.
-  const float scale = static_cast<float>(gray0.rows / h0);
-  const float fine_scale = static_cast<float>(kWindow / 2) * static_cast<float>(gray0.rows / (h0 * 4));
+  const float scale = static_cast<float>(rows0 / h0);
+  const float fine_scale = static_cast<float>(kWindow / 2) * static_cast<float>(rows0 / (h0 * 4));
   std::vector<int64_t> order(m);
   for (int64_t k = 0; k < m; ++k) order[k] = k;
-  if (options_.max_matches > 0 && m > options_.max_matches) {
+  if (max_matches > 0 && m > max_matches) {
     const torch::Tensor conf = torch::from_blob(const_cast<float*>(cm.conf.data()), {m});
-    const torch::Tensor top = std::get<1>(torch::topk(conf, options_.max_matches, -1)).contiguous();
-    order.assign(top.data_ptr<int64_t>(), top.data_ptr<int64_t>() + options_.max_matches);
+    const torch::Tensor top = std::get<1>(torch::topk(conf, max_matches, -1)).contiguous();
+    order.assign(top.data_ptr<int64_t>(), top.data_ptr<int64_t>() + max_matches);
   }
+  LoftrMatches out;
   for (int64_t k : order) {
     const float x0 = static_cast<float>(cm.i[k] % w0) * scale;
     const float y0 = static_cast<float>(cm.i[k] / w0) * scale;
@@ -511,6 +510,43 @@ LoftrMatches Loftr::Match(const cv::Mat& gray0, const cv::Mat& gray1) const {
     out.cells1.push_back(cm.j[k]);
   }
   return out;
+}
+
+}  // namespace
+
+torch::Tensor Loftr::Net::FineInput(const torch::Tensor& windows,
+                                    const torch::Tensor& coarse) const {
+  const torch::Tensor ctx = torch::linear(coarse, down_w, down_b);
+  const int64_t ww = kWindow * kWindow;
+  return torch::linear(torch::cat({windows, ctx.unsqueeze(1).repeat({1, ww, 1})}, -1), merge_w,
+                       merge_b);
+}
+
+LoftrMatches Loftr::Match(const cv::Mat& gray0, const cv::Mat& gray1) const {
+  CheckImage(gray0);
+  CheckImage(gray1);
+  c10::InferenceMode inference;
+  const Net& n = *net_;
+  FeatureMaps maps = RunBackbone(n.bb, gray0, gray1, options_.channels_last);
+  const int64_t h0 = maps.c0.size(2), w0 = maps.c0.size(3);
+  const int64_t h1 = maps.c1.size(2), w1 = maps.c1.size(3);
+  torch::Tensor t0 = ToTokens(maps.c0), t1 = ToTokens(maps.c1);
+  maps.c0 = maps.c1 = torch::Tensor();
+  Transformer(n.coarse, kCoarseLayers, t0, t1);
+
+  const CoarseMatches cm = CoarseMatching(t0, t1, h0, w0, h1, w1, options_.coarse_threshold);
+  const int64_t m = static_cast<int64_t>(cm.i.size());
+  if (m == 0) return LoftrMatches();
+
+  // Fine preprocessing: windows + projected coarse features, merged.
+  torch::Tensor win =
+      torch::cat({FineWindows(maps.f0, cm.i, w0), FineWindows(maps.f1, cm.j, w1)}, 0);
+  maps.f0 = maps.f1 = torch::Tensor();
+  win = n.FineInput(win, torch::cat({IndexRows(t0, cm.i), IndexRows(t1, cm.j)}, 0));
+  torch::Tensor w0f = win.slice(0, 0, m), w1f = win.slice(0, m, 2 * m);
+  Transformer(n.fine, kFineLayers, w0f, w1f);
+  const auto [ex, ey] = FineExpectation(w0f, w1f);
+  return ToPixels(cm, ex, ey, gray0.rows, h0, w0, w1, options_.max_matches);
 }
 
 }  // namespace citymatch
