@@ -6,6 +6,7 @@
 #include <sstream>
 
 #include "citymatch/core/error.h"
+#include "citymatch/features/torch_features.h"
 #include "citymatch/nn/deform_conv.h"
 #include "citymatch/nn/torch_threads.h"
 
@@ -144,7 +145,9 @@ struct Padding {
 // scores outside the suppressed neighbourhoods.
 torch::Tensor SimpleNms(const torch::Tensor& scores, int radius) {
   const int64_t k = 2 * radius + 1;
-  auto pool = [&](const torch::Tensor& t) { return torch::max_pool2d(t, {k, k}, {1, 1}, {radius, radius}); };
+  auto pool = [&](const torch::Tensor& t) {
+    return torch::max_pool2d(t, {k, k}, {1, 1}, {radius, radius});
+  };
   const torch::Tensor zeros = torch::zeros_like(scores);
   torch::Tensor max_mask = scores == pool(scores);
   for (int i = 0; i < 2; ++i) {
@@ -154,6 +157,69 @@ torch::Tensor SimpleNms(const torch::Tensor& scores, int radius) {
     max_mask = max_mask | (new_max_mask & supp_mask.logical_not());
   }
   return torch::where(max_mask, scores, zeros);
+}
+
+// DKD: flat indices of the keypoints in the [1, 1, H, W] score map, NMS'd
+// with the border cleared, by threshold or top-k.
+torch::Tensor DetectKeypoints(const torch::Tensor& score_map, const AlikedOptions& options) {
+  const int64_t h = score_map.size(2), w = score_map.size(3);
+  const int r = options.nms_radius;
+  using torch::indexing::Slice;
+  torch::Tensor nms = SimpleNms(score_map, r);
+  nms.index_put_({Slice(), Slice(), Slice(0, r), Slice()}, 0);
+  nms.index_put_({Slice(), Slice(), Slice(), Slice(0, r)}, 0);
+  nms.index_put_({Slice(), Slice(), Slice(-r, torch::indexing::None), Slice()}, 0);
+  nms.index_put_({Slice(), Slice(), Slice(), Slice(-r, torch::indexing::None)}, 0);
+  const torch::Tensor scores_flat = score_map.reshape({-1});
+  const torch::Tensor nms_flat = nms.reshape({-1});
+  torch::Tensor indices;
+  if (options.detection_threshold <= 0 && options.max_keypoints > 0) {
+    indices = std::get<1>(torch::topk(nms_flat, std::min<int64_t>(options.max_keypoints, h * w)));
+  } else {
+    torch::Tensor mask;
+    if (options.detection_threshold > 0) {
+      mask = nms_flat > options.detection_threshold;
+      if (mask.sum().item<int64_t>() == 0) mask = nms_flat > scores_flat.mean();
+    } else {
+      mask = nms_flat > scores_flat.mean();
+    }
+    indices = mask.nonzero().select(1, 0);
+    const int64_t limit = options.max_keypoints > 0 ? options.max_keypoints : 20000;
+    if (indices.size(0) > limit) {
+      const torch::Tensor order =
+          std::get<1>(torch::sort(scores_flat.index({indices}), /*dim=*/-1, /*descending=*/true));
+      indices = indices.index({order.index({Slice(0, limit)})});
+    }
+  }
+  return indices;
+}
+
+// DKD's soft-argmax refinement of the keypoints at `indices` in their
+// (2r+1)^2 score windows: [N, 2] positions in [-1, 1] (wh: W - 1, H - 1).
+torch::Tensor RefineKeypoints(const torch::Tensor& score_map, const torch::Tensor& indices, int r,
+                              const torch::Tensor& wh) {
+  const int64_t w = score_map.size(3);
+  const int64_t n = indices.size(0);
+  const int64_t k = 2 * r + 1;
+  // The (2r+1)^2 neighbourhood of each keypoint (zero outside), in unfold's
+  // order: row offset major.
+  const torch::Tensor padded = F::pad(score_map, F::PadFuncOptions({r, r, r, r})).reshape({-1});
+  const torch::Tensor iy = torch::div(indices, w, "trunc");
+  const torch::Tensor ix = torch::remainder(indices, w);
+  const torch::Tensor grid1d = torch::arange(k, torch::kLong);
+  const torch::Tensor win = (grid1d.view({k, 1}) * (w + 2 * r) + grid1d.view({1, k})).reshape({-1});
+  const torch::Tensor patch =
+      padded.index({((iy * (w + 2 * r) + ix).view({n, 1}) + win.view({1, k * k}))});  // [N, k*k]
+  const torch::Tensor lin = torch::linspace(-r, r, k, torch::kFloat);
+  // (dx, dy) of each window entry.
+  const torch::Tensor hw_grid = torch::stack({lin.view({1, k}).expand({k, k}).reshape({-1}),
+                                              lin.view({k, 1}).expand({k, k}).reshape({-1})},
+                                             1);
+  const torch::Tensor max_v = std::get<0>(patch.max(1)).unsqueeze(1);
+  const torch::Tensor x_exp = ((patch - max_v) / 0.1).exp();
+  const torch::Tensor residual = torch::matmul(x_exp, hw_grid) / x_exp.sum(1).unsqueeze(1);
+  const torch::Tensor xy_nms = torch::stack({ix, iy}, 1);
+  return (xy_nms + residual) / wh * 2 - 1;  // [-1, 1]
 }
 
 }  // namespace
@@ -202,8 +268,9 @@ struct Aliked::Net {
   std::pair<torch::Tensor, torch::Tensor> DenseMaps(torch::Tensor image, bool channels_last) const {
     const int64_t h = image.size(2), w = image.size(3);
     const Padding pad(h, w);
-    image = F::pad(image, F::PadFuncOptions({pad.left, pad.right, pad.top, pad.bottom})
-                              .mode(torch::kReplicate));
+    image = F::pad(
+        image,
+        F::PadFuncOptions({pad.left, pad.right, pad.top, pad.bottom}).mode(torch::kReplicate));
     if (channels_last) image = image.contiguous(at::MemoryFormat::ChannelsLast);
     torch::Tensor x1 = block1(image);
     torch::Tensor x2 = block2(torch::avg_pool2d(x1, {2, 2}, {2, 2}));
@@ -230,6 +297,45 @@ struct Aliked::Net {
           .contiguous();
     };
     return {unpad(feats), unpad(s)};
+  }
+
+  // SDDH: [N, dim] descriptors of the keypoints kpts_norm ([N, 2] in [-1, 1])
+  // in the feature map [1, dim, H, W] (wh: W - 1, H - 1).
+  torch::Tensor Descriptors(const torch::Tensor& feats, const torch::Tensor& kpts_norm,
+                            const torch::Tensor& wh) const {
+    const int64_t c = feats.size(1), h = feats.size(2), w = feats.size(3);
+    const int64_t n = kpts_norm.size(0);
+    const double max_offset = std::max(h, w) / 4.0;
+    const torch::Tensor kpts_wh = (kpts_norm / 2 + 0.5) * wh;
+    if (n == 0) return torch::zeros({0, c});
+    const torch::Tensor corner_req = kpts_wh.to(torch::kLong);
+    const int64_t ps = cfg.patch;
+    // Top-left corner (trunc(x - ps/2 + 1)), clamped so the patch fits.
+    const torch::Tensor corner = (corner_req - ps / 2.0 + 1).to(torch::kLong);
+    const torch::Tensor cx = corner.select(1, 0).clamp(0, w - 1 - ps);
+    const torch::Tensor cy = corner.select(1, 1).clamp(0, h - 1 - ps);
+    const torch::Tensor off = torch::arange(ps, torch::kLong);
+    const torch::Tensor pix = ((cy.view({n, 1, 1}) + off.view({1, ps, 1})) * w +
+                               (cx.view({n, 1, 1}) + off.view({1, 1, ps})))
+                                  .reshape({-1});
+    const torch::Tensor fmap = feats[0].reshape({c, h * w});
+    const torch::Tensor patches =
+        fmap.index_select(1, pix).view({c, n, ps, ps}).permute({1, 0, 2, 3}).contiguous();
+    torch::Tensor o = Selu(torch::conv2d(patches, offset0_w, offset0_b));
+    o = torch::conv2d(o, offset1_w, offset1_b).clamp(-max_offset, max_offset);
+    const int64_t m = cfg.positions;
+    o = o.view({n, 2, m}).permute({0, 2, 1});  // [N, M, (x, y)]
+    torch::Tensor pos = kpts_wh.unsqueeze(1) + o;
+    pos = 2.0 * pos / wh.view({1, 1, 2}) - 1;
+    const torch::Tensor sampled =
+        torch::grid_sampler_2d(feats, pos.reshape({1, n * m, 1, 2}), 0, 0, true)
+            .view({c, n, m});  // [C, N, M]
+    // sf_conv (1x1) then SELU, then the per-position aggregation matrices.
+    const torch::Tensor sf = Selu(torch::matmul(sf_conv, sampled.reshape({c, n * m})))
+                                 .view({c, n, m})
+                                 .permute({1, 2, 0})
+                                 .reshape({n, m * c});  // [N, (M, C)]
+    return F::normalize(torch::matmul(sf, agg), F::NormalizeFuncOptions().p(2).dim(1));
   }
 };
 
@@ -263,120 +369,20 @@ Features Aliked::Extract(const cv::Mat& rgb_float) const {
   torch::InferenceMode guard;
   const cv::Mat img = rgb_float.isContinuous() ? rgb_float : rgb_float.clone();
   const int64_t h = img.rows, w = img.cols;
-  const Config& cfg = net_->cfg;
   // HWC memory seen as NCHW: already channels-last.
-  torch::Tensor image = torch::from_blob(img.data, {1, h, w, 3}, torch::kFloat).permute({0, 3, 1, 2});
+  torch::Tensor image =
+      torch::from_blob(img.data, {1, h, w, 3}, torch::kFloat).permute({0, 3, 1, 2});
   if (!options_.channels_last) image = image.contiguous();
   auto [feats, score_map] = net_->DenseMaps(image, options_.channels_last);
 
-  // ---- DKD keypoint detection.
-  const int r = options_.nms_radius;
-  using torch::indexing::Slice;
-  torch::Tensor nms = SimpleNms(score_map, r);
-  nms.index_put_({Slice(), Slice(), Slice(0, r), Slice()}, 0);
-  nms.index_put_({Slice(), Slice(), Slice(), Slice(0, r)}, 0);
-  nms.index_put_({Slice(), Slice(), Slice(-r, torch::indexing::None), Slice()}, 0);
-  nms.index_put_({Slice(), Slice(), Slice(), Slice(-r, torch::indexing::None)}, 0);
-  const torch::Tensor scores_flat = score_map.reshape({-1});
-  const torch::Tensor nms_flat = nms.reshape({-1});
-  torch::Tensor indices;
-  if (options_.detection_threshold <= 0 && options_.max_keypoints > 0) {
-    indices = std::get<1>(torch::topk(nms_flat, std::min<int64_t>(options_.max_keypoints, h * w)));
-  } else {
-    torch::Tensor mask;
-    if (options_.detection_threshold > 0) {
-      mask = nms_flat > options_.detection_threshold;
-      if (mask.sum().item<int64_t>() == 0) mask = nms_flat > scores_flat.mean();
-    } else {
-      mask = nms_flat > scores_flat.mean();
-    }
-    indices = mask.nonzero().select(1, 0);
-    const int64_t limit = options_.max_keypoints > 0 ? options_.max_keypoints : 20000;
-    if (indices.size(0) > limit) {
-      const torch::Tensor order =
-          std::get<1>(torch::sort(scores_flat.index({indices}), /*dim=*/-1, /*descending=*/true));
-      indices = indices.index({order.index({Slice(0, limit)})});
-    }
-  }
-  const int64_t n = indices.size(0);
-  const int64_t k = 2 * r + 1;
-  // The (2r+1)^2 neighbourhood of each keypoint (zero outside), in unfold's
-  // order: row offset major.
-  const torch::Tensor padded = F::pad(score_map, F::PadFuncOptions({r, r, r, r})).reshape({-1});
-  const torch::Tensor iy = torch::div(indices, w, "trunc");
-  const torch::Tensor ix = torch::remainder(indices, w);
-  const torch::Tensor grid1d = torch::arange(k, torch::kLong);
-  const torch::Tensor win = (grid1d.view({k, 1}) * (w + 2 * r) + grid1d.view({1, k})).reshape({-1});
-  const torch::Tensor patch =
-      padded.index({((iy * (w + 2 * r) + ix).view({n, 1}) + win.view({1, k * k}))});  // [N, k*k]
-  const torch::Tensor lin = torch::linspace(-r, r, k, torch::kFloat);
-  // (dx, dy) of each window entry.
-  const torch::Tensor hw_grid =
-      torch::stack({lin.view({1, k}).expand({k, k}).reshape({-1}),
-                    lin.view({k, 1}).expand({k, k}).reshape({-1})}, 1);
-  const torch::Tensor max_v = std::get<0>(patch.max(1)).unsqueeze(1);
-  const torch::Tensor x_exp = ((patch - max_v) / 0.1).exp();
-  const torch::Tensor residual = torch::matmul(x_exp, hw_grid) / x_exp.sum(1).unsqueeze(1);
-  const torch::Tensor xy_nms = torch::stack({ix, iy}, 1);
   const torch::Tensor wh = torch::tensor({w - 1, h - 1}, torch::kLong);
-  const torch::Tensor kpts_norm = (xy_nms + residual) / wh * 2 - 1;  // [-1, 1]
+  const torch::Tensor kpts_norm =
+      RefineKeypoints(score_map, DetectKeypoints(score_map, options_), options_.nms_radius, wh);
   const torch::Tensor kpt_scores =
       torch::grid_sampler_2d(score_map, kpts_norm.view({1, 1, -1, 2}), 0, 0, true).view({-1});
-
-  // ---- SDDH descriptors.
-  const int64_t c = feats.size(1);
-  const double max_offset = std::max(h, w) / 4.0;
-  const torch::Tensor kpts_wh = (kpts_norm / 2 + 0.5) * wh;
-  torch::Tensor desc;
-  if (n == 0) {
-    desc = torch::zeros({0, c});
-  } else {
-    const torch::Tensor corner_req = kpts_wh.to(torch::kLong);
-    const int64_t ps = cfg.patch;
-    // Top-left corner (trunc(x - ps/2 + 1)), clamped so the patch fits.
-    const torch::Tensor corner = (corner_req - ps / 2.0 + 1).to(torch::kLong);
-    const torch::Tensor cx = corner.select(1, 0).clamp(0, w - 1 - ps);
-    const torch::Tensor cy = corner.select(1, 1).clamp(0, h - 1 - ps);
-    const torch::Tensor off = torch::arange(ps, torch::kLong);
-    const torch::Tensor pix = ((cy.view({n, 1, 1}) + off.view({1, ps, 1})) * w +
-                               (cx.view({n, 1, 1}) + off.view({1, 1, ps})))
-                                  .reshape({-1});
-    const torch::Tensor fmap = feats[0].reshape({c, h * w});
-    const torch::Tensor patches =
-        fmap.index_select(1, pix).view({c, n, ps, ps}).permute({1, 0, 2, 3}).contiguous();
-    torch::Tensor o = Selu(torch::conv2d(patches, net_->offset0_w, net_->offset0_b));
-    o = torch::conv2d(o, net_->offset1_w, net_->offset1_b).clamp(-max_offset, max_offset);
-    const int64_t m = cfg.positions;
-    o = o.view({n, 2, m}).permute({0, 2, 1});  // [N, M, (x, y)]
-    torch::Tensor pos = kpts_wh.unsqueeze(1) + o;
-    pos = 2.0 * pos / wh.view({1, 1, 2}) - 1;
-    const torch::Tensor sampled =
-        torch::grid_sampler_2d(feats, pos.reshape({1, n * m, 1, 2}), 0, 0, true)
-            .view({c, n, m});  // [C, N, M]
-    // sf_conv (1x1) then SELU, then the per-position aggregation matrices.
-    const torch::Tensor sf = Selu(torch::matmul(net_->sf_conv, sampled.reshape({c, n * m})))
-                                 .view({c, n, m})
-                                 .permute({1, 2, 0})
-                                 .reshape({n, m * c});  // [N, (M, C)]
-    desc = F::normalize(torch::matmul(sf, net_->agg), F::NormalizeFuncOptions().p(2).dim(1));
-  }
-
+  const torch::Tensor desc = net_->Descriptors(feats, kpts_norm, wh);
   const torch::Tensor kpts = (wh * (kpts_norm + 1) / 2.0).contiguous();
-  Features f;
-  f.image_width = static_cast<int>(w);
-  f.image_height = static_cast<int>(h);
-  f.keypoints.resize(n);
-  f.scores.resize(n);
-  const float* kp = kpts.data_ptr<float>();
-  const torch::Tensor sc = kpt_scores.contiguous();
-  for (int64_t i = 0; i < n; ++i) {
-    f.keypoints[i] = Eigen::Vector2d(kp[2 * i], kp[2 * i + 1]);
-    f.scores[i] = sc.data_ptr<float>()[i];
-  }
-  desc = desc.contiguous();
-  f.descriptors = cv::Mat(static_cast<int>(n), static_cast<int>(c), CV_32F);
-  if (n > 0) std::memcpy(f.descriptors.data, desc.data_ptr<float>(), n * c * sizeof(float));
-  return f;
+  return internal::ToFeatures(kpts, kpt_scores, desc, static_cast<int>(w), static_cast<int>(h));
 }
 
 }  // namespace citymatch
