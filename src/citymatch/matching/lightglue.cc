@@ -3,10 +3,10 @@
 #include <torch/torch.h>
 
 #include <algorithm>
-#include <cctype>
 #include <cmath>
 
 #include "citymatch/core/error.h"
+#include "citymatch/matching/lightglue_weights.h"
 #include "citymatch/nn/checkpoint.h"
 #include "citymatch/nn/torch_threads.h"
 #include "citymatch/nn/torch_util.h"
@@ -15,147 +15,19 @@ namespace citymatch {
 
 namespace {
 
+using lightglue::Assignment;
+using lightglue::Config;
+using lightglue::Ffn;
+using lightglue::Layer;
+using lightglue::Linear;
+
 const char kModel[] = "LightGlue";
-
-struct Config {
-  int64_t input_dim = 256;
-  int64_t dim = 256;
-  int64_t heads = 4;
-  int default_layers = 9;
-};
-
-Config ConfigFor(const std::string& features) {
-  if (features == "superpoint") return {256, 256, 4, 9};
-  if (features == "disk" || features == "aliked") return {128, 256, 4, 9};
-  // verlab/accelerated_features modules/lighterglue.py.
-  if (features == "xfeat") return {64, 96, 1, 6};
-  ThrowError("LightGlue: unsupported features '" + features +
-             "' (supported: superpoint, disk, aliked, xfeat)");
-}
-
-struct Linear {
-  torch::Tensor weight_t;  // (in, out): a transposed view is what addmm wants
-  torch::Tensor bias;
-
-  torch::Tensor operator()(const torch::Tensor& x) const { return at::addmm(bias, x, weight_t); }
-  torch::Tensor Out(torch::Tensor out, const torch::Tensor& x) const {
-    return at::addmm_out(out, bias, x, weight_t);
-  }
-};
-
-struct Ffn {
-  Linear l0, l3;
-  torch::Tensor ln_weight, ln_bias;
-};
-
-struct Layer {
-  Linear qkv;     // rows regrouped to [q | k | v], each head-major
-  Linear self_out;
-  Ffn self_ffn;
-  Linear qk_v;    // to_qk and to_v stacked: [qk | v]
-  Linear cross_out;
-  Ffn cross_ffn;
-};
-
-struct Assignment {
-  Linear matchability;
-  Linear final_proj;
-  bool present = false;
-};
 
 // Rotary encoding of one image's points: cos and the signed sin, each (N, head_dim),
 // with every frequency repeated for the two members of its pair.
 struct Encoding {
   torch::Tensor cos, sin;
 };
-
-bool StartsWith(const std::string& s, const std::string& prefix) {
-  return s.compare(0, prefix.size(), prefix) == 0;
-}
-
-// "self_attn.N.rest" -> "transformers.N.self_attn.rest" (and cross_attn), the
-// renaming lightglue.py applies to old checkpoints.
-std::string RenameLegacy(const std::string& key) {
-  for (const char* block : {"self_attn.", "cross_attn."}) {
-    const std::string b = block;
-    if (!StartsWith(key, b)) continue;
-    size_t end = b.size();
-    while (end < key.size() && std::isdigit(static_cast<unsigned char>(key[end]))) ++end;
-    if (end == b.size() || end >= key.size() || key[end] != '.') continue;
-    const std::string index = key.substr(b.size(), end - b.size());
-    return "transformers." + index + "." + b.substr(0, b.size() - 1) + key.substr(end);
-  }
-  return key;
-}
-
-// The matcher's own entries: the prefix in front of "posenc.Wr.weight"
-// ("matcher." in glue-factory / verlab bundles, "state_dict.matcher." in a
-// Lightning checkpoint) is removed, legacy layer names are mapped.
-StateDict MatcherEntries(const StateDict& weights) {
-  const std::string anchor = "posenc.Wr.weight";
-  std::string prefix;
-  bool found = false;
-  for (const auto& [key, value] : weights) {
-    if (key.size() >= anchor.size() &&
-        key.compare(key.size() - anchor.size(), anchor.size(), anchor) == 0) {
-      const std::string p = key.substr(0, key.size() - anchor.size());
-      if (!p.empty() && p.back() != '.') continue;
-      if (!found || p.size() < prefix.size()) prefix = p;
-      found = true;
-    }
-  }
-  if (!found) {
-    ThrowError("LightGlue weights: no 'posenc.Wr.weight' entry (with or without a "
-               "'matcher.' prefix); the state dict has " +
-               std::to_string(weights.size()) + " entries, is it a LightGlue checkpoint?");
-  }
-  StateDict out;
-  for (const auto& [key, value] : weights) {
-    if (!StartsWith(key, prefix)) continue;
-    out[RenameLegacy(key.substr(prefix.size()))] = value;
-  }
-  return out;
-}
-
-int CountLayers(const StateDict& dict) {
-  int n = 0;
-  while (dict.count("transformers." + std::to_string(n) + ".self_attn.Wqkv.weight")) ++n;
-  return n;
-}
-
-void AppendLinear(ParameterShapes& s, const std::string& name, int64_t in, int64_t out,
-                  bool bias = true) {
-  s.push_back({name + ".weight", {out, in}});
-  if (bias) s.push_back({name + ".bias", {out}});
-}
-
-void AppendFfn(ParameterShapes& s, const std::string& name, int64_t d) {
-  AppendLinear(s, name + ".0", 2 * d, 2 * d);
-  s.push_back({name + ".1.weight", {2 * d}});
-  s.push_back({name + ".1.bias", {2 * d}});
-  AppendLinear(s, name + ".3", 2 * d, d);
-}
-
-void AppendLayer(ParameterShapes& s, int i, int64_t d) {
-  const std::string p = "transformers." + std::to_string(i);
-  AppendLinear(s, p + ".self_attn.Wqkv", d, 3 * d);
-  AppendLinear(s, p + ".self_attn.out_proj", d, d);
-  AppendFfn(s, p + ".self_attn.ffn", d);
-  AppendLinear(s, p + ".cross_attn.to_qk", d, d);
-  AppendLinear(s, p + ".cross_attn.to_v", d, d);
-  AppendLinear(s, p + ".cross_attn.to_out", d, d);
-  AppendFfn(s, p + ".cross_attn.ffn", d);
-}
-
-void AppendAssignment(ParameterShapes& s, int i, int64_t d) {
-  const std::string p = "log_assignment." + std::to_string(i);
-  AppendLinear(s, p + ".matchability", d, 1);
-  AppendLinear(s, p + ".final_proj", d, d);
-}
-
-void AppendToken(ParameterShapes& s, int i, int64_t d) {
-  AppendLinear(s, "token_confidence." + std::to_string(i) + ".token.0", d, 1);
-}
 
 // Scratch memory of Match. Every intermediate of the layers is written into
 // these buffers (out= variants, in-place updates) instead of fresh tensors:
@@ -164,8 +36,21 @@ void AppendToken(ParameterShapes& s, int i, int64_t d) {
 // softmax output took 12x as long as one into a reused buffer). The buffers are
 // kept per thread between calls, so Match stays thread-safe.
 enum Slot {
-  kQkv, kSwap, kRot, kCtx0, kCtx1, kCtxT0, kCtxT1, kMsg0, kMsg1,
-  kCat, kHidden, kFfnOut, kY0, kY1, kNumSlots
+  kQkv,
+  kSwap,
+  kRot,
+  kCtx0,
+  kCtx1,
+  kCtxT0,
+  kCtxT1,
+  kMsg0,
+  kMsg1,
+  kCat,
+  kHidden,
+  kFfnOut,
+  kY0,
+  kY1,
+  kNumSlots
 };
 
 struct Workspace {
@@ -209,154 +94,97 @@ struct LightGlue::Net {
   torch::Tensor wr_t;  // posenc.Wr transposed: (2, head_dim / 2)
   std::vector<Layer> layers;
   std::vector<Assignment> assignment;
-  std::vector<Linear> token;             // empty unless depth_confidence > 0
+  std::vector<Linear> token;                // empty unless depth_confidence > 0
   std::vector<float> confidence_threshold;  // per layer, float32 as the reference's buffer
-  float self_scale = 1.0f;   // head_dim^-0.5
-  float cross_scale = 1.0f;  // (head_dim^-0.5)^0.5, applied to both sides
-  float assign_divisor = 1.0f;  // dim^0.25
-  float prune_threshold = 0.0f;  // 1 - width_confidence, on the matchability
+  float self_scale = 1.0f;                  // head_dim^-0.5
+  float cross_scale = 1.0f;                 // (head_dim^-0.5)^0.5, applied to both sides
+  float assign_divisor = 1.0f;              // dim^0.25
+  float prune_threshold = 0.0f;             // 1 - width_confidence, on the matchability
   float depth_threshold = 0.0f;
+  bool early_stop = false;  // depth_confidence > 0
+  bool pruning = false;     // width_confidence > 0
 
+  void Load(const StateDict& dict, const LightGlueOptions& options);
+  torch::Tensor Project(const Features& f) const;
   Encoding Encode(const torch::Tensor& kpts) const;
   void RunFfn(const Ffn& f, torch::Tensor& x, const torch::Tensor& m, Workspace& ws) const;
   void SelfBlock(const Layer& l, torch::Tensor& x, const Encoding& e, Workspace& ws) const;
   void CrossBlock(const Layer& l, torch::Tensor& x0, torch::Tensor& x1, Workspace& ws) const;
+  // The point states of both images after the layers, with their encodings
+  // and (when pruning) original indices; returns the index of the last layer
+  // run, whose assignment head scores the matches.
+  int RunLayers(torch::Tensor& x0, torch::Tensor& x1, Encoding& e0, Encoding& e1,
+                torch::Tensor& ind0, torch::Tensor& ind1, Workspace& ws) const;
+  void Prune(int layer, float threshold, const torch::Tensor& token, torch::Tensor& x, Encoding& e,
+             torch::Tensor& ind) const;
+  // (r0, r1) log assignment of layer i, in a buffer of ws.
+  torch::Tensor LogAssignment(int i, const torch::Tensor& x0, const torch::Tensor& x1,
+                              Workspace& ws) const;
 };
 
 ParameterShapes LightGlue::OfficialParameters(const std::string& features, int n_layers) {
-  const Config c = ConfigFor(features);
+  const Config c = lightglue::ConfigFor(features);
   if (n_layers <= 0) n_layers = c.default_layers;
-  const int64_t d = c.dim, head = c.dim / c.heads;
-  ParameterShapes s;
-  if (c.input_dim != c.dim) AppendLinear(s, "input_proj", c.input_dim, d);
-  AppendLinear(s, "posenc.Wr", 2, head / 2, /*bias=*/false);
-  for (int i = 0; i < n_layers; ++i) AppendLayer(s, i, d);
-  for (int i = 0; i < n_layers; ++i) AppendAssignment(s, i, d);
-  for (int i = 0; i + 1 < n_layers; ++i) AppendToken(s, i, d);
-  return s;
+  return lightglue::Parameters(c, n_layers, /*all_assignments=*/true, /*tokens=*/true);
 }
-
-namespace {
-
-Linear TakeLinear(const StateDict& dict, const std::string& name, int64_t in, int64_t out) {
-  Linear l;
-  l.weight_t = internal::TakeParameter(dict, kModel, name + ".weight", {out, in}, false).t();
-  l.bias = internal::TakeParameter(dict, kModel, name + ".bias", {out}, false);
-  return l;
-}
-
-Ffn TakeFfn(const StateDict& dict, const std::string& name, int64_t d) {
-  Ffn f;
-  f.l0 = TakeLinear(dict, name + ".0", 2 * d, 2 * d);
-  f.ln_weight = internal::TakeParameter(dict, kModel, name + ".1.weight", {2 * d}, false);
-  f.ln_bias = internal::TakeParameter(dict, kModel, name + ".1.bias", {2 * d}, false);
-  f.l3 = TakeLinear(dict, name + ".3", 2 * d, d);
-  return f;
-}
-
-}  // namespace
 
 LightGlue::LightGlue(const StateDict& weights, const LightGlueOptions& options)
     : options_(options), net_(std::make_unique<Net>()) {
   UseHardwareTorchThreads();
   Net& net = *net_;
-  net.config = ConfigFor(options_.features);
-  const Config& c = net.config;
-  const StateDict dict = MatcherEntries(weights);
-  const int present = CountLayers(dict);
+  net.config = lightglue::ConfigFor(options_.features);
+  const StateDict dict = lightglue::MatcherEntries(weights);
+  const int present = lightglue::CountLayers(dict);
   if (options_.n_layers < 0) ThrowError("LightGlue: n_layers must be >= 0");
   net.n_layers = options_.n_layers > 0 ? options_.n_layers : present;
   if (net.n_layers == 0) {
     ThrowError("LightGlue weights: no 'transformers.0.self_attn.Wqkv.weight' entry (no layers)");
   }
-  const int n = net.n_layers;
-  const bool early_stop = options_.depth_confidence > 0;
-  const bool pruning = options_.width_confidence > 0;
-
+  net.early_stop = options_.depth_confidence > 0;
+  net.pruning = options_.width_confidence > 0;
+  if (net.early_stop) {
+    for (int i = 0; i + 1 < net.n_layers; ++i) {
+      const std::string key = "token_confidence." + std::to_string(i) + ".token.0.weight";
+      if (!dict.count(key)) {
+        ThrowError(
+            "LightGlue weights: depth_confidence > 0 needs the token confidence heads, "
+            "but '" +
+            key +
+            "' is missing (this checkpoint cannot stop early; use "
+            "depth_confidence = -1)");
+      }
+    }
+  }
   // Everything this configuration uses, checked at once so that the error lists
   // every missing key: all layers, the last assignment head, and for the
   // adaptive modes the per-layer heads they read.
-  ParameterShapes needed;
-  if (c.input_dim != c.dim) AppendLinear(needed, "input_proj", c.input_dim, c.dim);
-  AppendLinear(needed, "posenc.Wr", 2, c.dim / c.heads / 2, false);
-  for (int i = 0; i < n; ++i) AppendLayer(needed, i, c.dim);
-  for (int i = 0; i < n; ++i) {
-    if (i == n - 1 || early_stop || pruning) AppendAssignment(needed, i, c.dim);
-  }
-  if (early_stop) {
-    for (int i = 0; i + 1 < n; ++i) {
-      const std::string key = "token_confidence." + std::to_string(i) + ".token.0.weight";
-      if (!dict.count(key)) {
-        ThrowError("LightGlue weights: depth_confidence > 0 needs the token confidence heads, "
-                   "but '" + key + "' is missing (this checkpoint cannot stop early; use "
-                   "depth_confidence = -1)");
-      }
-      AppendToken(needed, i, c.dim);
-    }
-  }
-  internal::CheckParameters(dict, kModel, needed);
+  internal::CheckParameters(dict, kModel,
+                            lightglue::Parameters(net.config, net.n_layers,
+                                                  net.early_stop || net.pruning, net.early_stop));
+  net.Load(dict, options_);
+}
 
+void LightGlue::Net::Load(const StateDict& dict, const LightGlueOptions& options) {
+  const Config& c = config;
+  const int n = n_layers;
   const int64_t d = c.dim, heads = c.heads, head = d / heads;
-  net.has_input_proj = c.input_dim != d;
-  if (net.has_input_proj) net.input_proj = TakeLinear(dict, "input_proj", c.input_dim, d);
-  net.wr_t = internal::TakeParameter(dict, kModel, "posenc.Wr.weight", {head / 2, 2}, false).t();
-
-  // The reference splits Wqkv's output as (heads, head_dim, 3): row
-  // h * 3 * head_dim + 3 * j + c is component c of dimension j of head h.
-  // Regrouping the rows to c * d + h * head_dim + j makes q, k and v plain
-  // column blocks; every output element is the same dot product.
-  std::vector<int64_t> perm(3 * d);
-  for (int64_t comp = 0; comp < 3; ++comp) {
-    for (int64_t h = 0; h < heads; ++h) {
-      for (int64_t j = 0; j < head; ++j) perm[comp * d + h * head + j] = h * 3 * head + 3 * j + comp;
-    }
-  }
-  const torch::Tensor perm_t = torch::tensor(perm, torch::kInt64);
-  net.layers.resize(n);
-  for (int i = 0; i < n; ++i) {
-    const std::string p = "transformers." + std::to_string(i);
-    Layer& l = net.layers[i];
-    const torch::Tensor wqkv =
-        internal::TakeParameter(dict, kModel, p + ".self_attn.Wqkv.weight", {3 * d, d}, false);
-    const torch::Tensor bqkv =
-        internal::TakeParameter(dict, kModel, p + ".self_attn.Wqkv.bias", {3 * d}, false);
-    l.qkv.weight_t = wqkv.index_select(0, perm_t).t();
-    l.qkv.bias = bqkv.index_select(0, perm_t).contiguous();
-    l.self_out = TakeLinear(dict, p + ".self_attn.out_proj", d, d);
-    l.self_ffn = TakeFfn(dict, p + ".self_attn.ffn", d);
-    const Linear qk = TakeLinear(dict, p + ".cross_attn.to_qk", d, d);
-    const Linear v = TakeLinear(dict, p + ".cross_attn.to_v", d, d);
-    l.qk_v.weight_t = torch::cat({qk.weight_t, v.weight_t}, 1).t().contiguous().t();
-    l.qk_v.bias = torch::cat({qk.bias, v.bias}, 0);
-    l.cross_out = TakeLinear(dict, p + ".cross_attn.to_out", d, d);
-    l.cross_ffn = TakeFfn(dict, p + ".cross_attn.ffn", d);
-  }
-  net.assignment.resize(n);
-  for (int i = 0; i < n; ++i) {
-    const std::string p = "log_assignment." + std::to_string(i);
-    if (!dict.count(p + ".final_proj.weight") && i != n - 1 && !early_stop && !pruning) continue;
-    Assignment& a = net.assignment[i];
-    a.matchability = TakeLinear(dict, p + ".matchability", d, 1);
-    a.final_proj = TakeLinear(dict, p + ".final_proj", d, d);
-    a.present = true;
-  }
-  if (early_stop) {
-    for (int i = 0; i + 1 < n; ++i) {
-      net.token.push_back(
-          TakeLinear(dict, "token_confidence." + std::to_string(i) + ".token.0", d, 1));
-    }
-  }
+  has_input_proj = c.input_dim != d;
+  if (has_input_proj) input_proj = lightglue::TakeLinear(dict, "input_proj", c.input_dim, d);
+  wr_t = internal::TakeParameter(dict, kModel, "posenc.Wr.weight", {head / 2, 2}, false).t();
+  layers = lightglue::TakeLayers(dict, n, d, heads);
+  assignment = lightglue::TakeAssignments(dict, n, d, early_stop || pruning);
+  if (early_stop) token = lightglue::TakeTokens(dict, n, d);
   for (int i = 0; i < n; ++i) {
     const double t = 0.8 + 0.1 * std::exp(-4.0 * i / n);
-    net.confidence_threshold.push_back(static_cast<float>(std::min(1.0, std::max(0.0, t))));
+    confidence_threshold.push_back(static_cast<float>(std::min(1.0, std::max(0.0, t))));
   }
   // The reference multiplies float32 tensors by Python floats: the factors are
   // computed in double and rounded to float once.
-  net.self_scale = static_cast<float>(std::pow(static_cast<double>(head), -0.5));
-  net.cross_scale = static_cast<float>(std::pow(std::pow(static_cast<double>(head), -0.5), 0.5));
-  net.assign_divisor = static_cast<float>(std::pow(static_cast<double>(d), 0.25));
-  net.prune_threshold = static_cast<float>(1.0 - options_.width_confidence);
-  net.depth_threshold = static_cast<float>(options_.depth_confidence);
+  self_scale = static_cast<float>(std::pow(static_cast<double>(head), -0.5));
+  cross_scale = static_cast<float>(std::pow(std::pow(static_cast<double>(head), -0.5), 0.5));
+  assign_divisor = static_cast<float>(std::pow(static_cast<double>(d), 0.25));
+  prune_threshold = static_cast<float>(1.0 - options.width_confidence);
+  depth_threshold = static_cast<float>(options.depth_confidence);
 }
 
 LightGlue::~LightGlue() = default;
@@ -493,8 +321,7 @@ void CheckFeatures(const Features& f, int64_t dim, const char* which) {
   const int n = static_cast<int>(f.size());
   if (n == 0) return;
   if (f.binary || f.descriptors.type() != CV_32F) {
-    ThrowError(std::string("LightGlue: descriptors of image ") + which +
-               " must be float (CV_32F)");
+    ThrowError(std::string("LightGlue: descriptors of image ") + which + " must be float (CV_32F)");
   }
   if (f.descriptors.rows != n) {
     ThrowError(std::string("LightGlue: image ") + which + " has " + std::to_string(n) +
@@ -516,7 +343,101 @@ torch::Tensor DescriptorTensor(const Features& f) {
   return torch::from_blob(m.clone().data, {m.rows, m.cols}, torch::kFloat32).clone();
 }
 
+// Mutual best matches of the log assignment above the probability threshold,
+// with the original point indices (ind0/ind1 when points were pruned).
+Matches MutualMatches(const torch::Tensor& scores, const torch::Tensor& ind0,
+                      const torch::Tensor& ind1, float filter_threshold) {
+  const auto [max0, arg0] = scores.max(1);
+  const torch::Tensor arg1 = std::get<1>(scores.max(0));
+  const torch::Tensor prob0 = max0.exp().contiguous();
+  const int64_t* a0 = arg0.data_ptr<int64_t>();
+  const int64_t* a1 = arg1.contiguous().data_ptr<int64_t>();
+  const float* p0 = prob0.data_ptr<float>();
+  const int64_t* i0 = ind0.defined() ? ind0.data_ptr<int64_t>() : nullptr;
+  const int64_t* i1 = ind1.defined() ? ind1.data_ptr<int64_t>() : nullptr;
+  Matches out;
+  for (int64_t r = 0; r < scores.size(0); ++r) {
+    const int64_t c = a0[r];
+    if (a1[c] != r || !(p0[r] > filter_threshold)) continue;
+    citymatch::Match mt;
+    mt.i0 = static_cast<int>(i0 ? i0[r] : r);
+    mt.i1 = static_cast<int>(i1 ? i1[c] : c);
+    mt.score = p0[r];
+    out.push_back(mt);
+  }
+  return out;
+}
+
 }  // namespace
+
+torch::Tensor LightGlue::Net::Project(const Features& f) const {
+  const torch::Tensor x = DescriptorTensor(f);
+  if (has_input_proj) return input_proj(x);
+  return x.clone();  // the blob belongs to the caller
+}
+
+int LightGlue::Net::RunLayers(torch::Tensor& x0, torch::Tensor& x1, Encoding& e0, Encoding& e1,
+                              torch::Tensor& ind0, torch::Tensor& ind1, Workspace& ws) const {
+  const int64_t m = x0.size(0), n = x1.size(0);
+  int i = 0;
+  for (; i < n_layers; ++i) {
+    if (x0.size(0) == 0 || x1.size(0) == 0) break;
+    const Layer& l = layers[i];
+    SelfBlock(l, x0, e0, ws);
+    SelfBlock(l, x1, e1, ws);
+    CrossBlock(l, x0, x1, ws);
+    if (i == n_layers - 1) continue;
+    const float th = confidence_threshold[i];
+    torch::Tensor token0, token1;
+    if (early_stop) {
+      token0 = at::sigmoid(token[i](x0)).view({-1});
+      token1 = at::sigmoid(token[i](x1)).view({-1});
+      const int64_t unconfident =
+          (token0 < th).sum().item<int64_t>() + (token1 < th).sum().item<int64_t>();
+      const float ratio = 1.0f - static_cast<float>(unconfident) / static_cast<float>(m + n);
+      if (ratio > depth_threshold) break;
+    }
+    if (pruning) {
+      Prune(i, th, token0, x0, e0, ind0);
+      Prune(i, th, token1, x1, e1, ind1);
+    }
+  }
+  return i == n_layers ? n_layers - 1 : i;
+}
+
+void LightGlue::Net::Prune(int layer, float threshold, const torch::Tensor& token, torch::Tensor& x,
+                           Encoding& e, torch::Tensor& ind) const {
+  const torch::Tensor score = at::sigmoid(assignment[layer].matchability(x)).view({-1});
+  torch::Tensor keep = score > prune_threshold;
+  // Points the network is not yet sure about are never pruned.
+  if (token.defined()) keep.logical_or_(token <= threshold);
+  const torch::Tensor idx = keep.nonzero().view({-1});
+  if (idx.size(0) == x.size(0)) return;
+  x = x.index_select(0, idx);
+  e.cos = e.cos.index_select(0, idx);
+  e.sin = e.sin.index_select(0, idx);
+  ind = ind.index_select(0, idx);
+}
+
+// Without the dustbins (the filter ignores them): log_softmax both ways +
+// log-sigmoid matchabilities, summed in the reference's order.
+torch::Tensor LightGlue::Net::LogAssignment(int i, const torch::Tensor& x0, const torch::Tensor& x1,
+                                            Workspace& ws) const {
+  const int64_t r0 = x0.size(0), r1 = x1.size(0);
+  const Assignment& a = assignment[i];
+  const torch::Tensor md0 = a.final_proj(x0).div_(assign_divisor);
+  const torch::Tensor md1 = a.final_proj(x1).div_(assign_divisor);
+  torch::Tensor sim = ws.Big(0, {r0, r1});
+  at::mm_out(sim, md0, md1.t());
+  torch::Tensor scores = ws.Big(1, {r0, r1});
+  at::_log_softmax_out(scores, sim, 1, false);
+  torch::Tensor cols = ws.Small(kCat, {r0, r1});
+  at::_log_softmax_out(cols, sim, 0, false);
+  scores.add_(cols);
+  at::add_out(sim, at::log_sigmoid(a.matchability(x0)), at::log_sigmoid(a.matchability(x1)).t());
+  scores.add_(sim);
+  return scores;
+}
 
 Matches LightGlue::Match(const Features& f0, const Features& f1) const {
   const Net& net = *net_;
@@ -526,21 +447,11 @@ Matches LightGlue::Match(const Features& f0, const Features& f1) const {
   if (m == 0 || n == 0) return {};
   c10::InferenceMode inference;
 
-  torch::Tensor x0 = DescriptorTensor(f0), x1 = DescriptorTensor(f1);
-  if (net.has_input_proj) {
-    x0 = net.input_proj(x0);
-    x1 = net.input_proj(x1);
-  } else {
-    x0 = x0.clone();  // the blob belongs to the caller
-    x1 = x1.clone();
-  }
+  torch::Tensor x0 = net.Project(f0), x1 = net.Project(f1);
   Encoding e0 = net.Encode(NormalizedKeypoints(f0));
   Encoding e1 = net.Encode(NormalizedKeypoints(f1));
-
-  const bool early_stop = options_.depth_confidence > 0;
-  const bool pruning = options_.width_confidence > 0;
   torch::Tensor ind0, ind1;  // original indices of the points still in play
-  if (pruning) {
+  if (net.pruning) {
     ind0 = torch::arange(m, torch::kInt64);
     ind1 = torch::arange(n, torch::kInt64);
   }
@@ -551,81 +462,9 @@ Matches LightGlue::Match(const Features& f0, const Features& f1) const {
       if (ws.bytes() > kRetainBytes) ws = Workspace();
     }
   } release{ws};
-  int i = 0;
-  for (; i < net.n_layers; ++i) {
-    if (x0.size(0) == 0 || x1.size(0) == 0) break;
-    const Layer& l = net.layers[i];
-    net.SelfBlock(l, x0, e0, ws);
-    net.SelfBlock(l, x1, e1, ws);
-    net.CrossBlock(l, x0, x1, ws);
-    if (i == net.n_layers - 1) continue;
-    const float th = net.confidence_threshold[i];
-    torch::Tensor token0, token1;
-    if (early_stop) {
-      token0 = at::sigmoid(net.token[i](x0)).view({-1});
-      token1 = at::sigmoid(net.token[i](x1)).view({-1});
-      const int64_t unconfident =
-          (token0 < th).sum().item<int64_t>() + (token1 < th).sum().item<int64_t>();
-      const float ratio = 1.0f - static_cast<float>(unconfident) / static_cast<float>(m + n);
-      if (ratio > net.depth_threshold) break;
-    }
-    if (pruning) {
-      auto prune = [&](torch::Tensor& x, Encoding& e, torch::Tensor& ind,
-                       const torch::Tensor& token) {
-        const torch::Tensor score = at::sigmoid(net.assignment[i].matchability(x)).view({-1});
-        torch::Tensor keep = score > net.prune_threshold;
-        // Points the network is not yet sure about are never pruned.
-        if (token.defined()) keep.logical_or_(token <= th);
-        const torch::Tensor idx = keep.nonzero().view({-1});
-        if (idx.size(0) == x.size(0)) return;
-        x = x.index_select(0, idx);
-        e.cos = e.cos.index_select(0, idx);
-        e.sin = e.sin.index_select(0, idx);
-        ind = ind.index_select(0, idx);
-      };
-      prune(x0, e0, ind0, token0);
-      prune(x1, e1, ind1, token1);
-    }
-  }
-  if (i == net.n_layers) i = net.n_layers - 1;
+  const int last = net.RunLayers(x0, x1, e0, e1, ind0, ind1, ws);
   if (x0.size(0) == 0 || x1.size(0) == 0) return {};
-
-  // Log assignment of the last layer run, without the dustbins (the filter
-  // ignores them): log_softmax both ways + log-sigmoid matchabilities, summed
-  // in the reference's order.
-  const int64_t r0 = x0.size(0), r1 = x1.size(0);
-  const Assignment& a = net.assignment[i];
-  const torch::Tensor md0 = a.final_proj(x0).div_(net.assign_divisor);
-  const torch::Tensor md1 = a.final_proj(x1).div_(net.assign_divisor);
-  torch::Tensor sim = ws.Big(0, {r0, r1});
-  at::mm_out(sim, md0, md1.t());
-  torch::Tensor scores = ws.Big(1, {r0, r1});
-  at::_log_softmax_out(scores, sim, 1, false);
-  torch::Tensor cols = ws.Small(kCat, {r0, r1});
-  at::_log_softmax_out(cols, sim, 0, false);
-  scores.add_(cols);
-  at::add_out(sim, at::log_sigmoid(a.matchability(x0)), at::log_sigmoid(a.matchability(x1)).t());
-  scores.add_(sim);
-
-  const auto [max0, arg0] = scores.max(1);
-  const torch::Tensor arg1 = std::get<1>(scores.max(0));
-  const torch::Tensor prob0 = max0.exp().contiguous();
-  const int64_t* a0 = arg0.data_ptr<int64_t>();
-  const int64_t* a1 = arg1.contiguous().data_ptr<int64_t>();
-  const float* p0 = prob0.data_ptr<float>();
-  const int64_t* i0 = pruning ? ind0.data_ptr<int64_t>() : nullptr;
-  const int64_t* i1 = pruning ? ind1.data_ptr<int64_t>() : nullptr;
-  Matches out;
-  for (int64_t r = 0; r < x0.size(0); ++r) {
-    const int64_t c = a0[r];
-    if (a1[c] != r || !(p0[r] > options_.filter_threshold)) continue;
-    citymatch::Match mt;
-    mt.i0 = static_cast<int>(i0 ? i0[r] : r);
-    mt.i1 = static_cast<int>(i1 ? i1[c] : c);
-    mt.score = p0[r];
-    out.push_back(mt);
-  }
-  return out;
+  return MutualMatches(net.LogAssignment(last, x0, x1, ws), ind0, ind1, options_.filter_threshold);
 }
 
 }  // namespace citymatch
