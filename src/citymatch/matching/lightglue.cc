@@ -147,11 +147,8 @@ LightGlue::LightGlue(const StateDict& weights, const LightGlueOptions& options)
       const std::string key = "token_confidence." + std::to_string(i) + ".token.0.weight";
       if (!dict.count(key)) {
         ThrowError(
-            "LightGlue weights: depth_confidence > 0 needs the token confidence heads, "
-            "but '" +
-            key +
-            "' is missing (this checkpoint cannot stop early; use "
-            "depth_confidence = -1)");
+            "LightGlue weights: depth_confidence > 0 needs the token confidence heads, but '" +
+            key + "' is missing (this checkpoint cannot stop early; use depth_confidence = -1)");
       }
     }
   }
