@@ -124,8 +124,10 @@ StateDict ToStateDict(const std::string& path, const ValuePtr& root, const Stora
   return out;
 }
 
+// ---------------------------------------------------------------------------
 // Zip format (torch >= 1.6): the pickle is "<archive>/data.pkl", storage <key>
 // is "<archive>/data/<key>".
+
 StateDict ReadZip(const std::string& path, const std::vector<uint8_t>& buf) {
   const zip::Directory entries = zip::ReadDirectory(path, buf);
   std::string prefix;
