@@ -10,10 +10,10 @@ namespace citymatch {
 
 // Defaults are the reference configuration (LightGlue / glue-factory DISK).
 struct DiskOptions {
-  int max_keypoints = 2048;           // <= 0 keeps every detection
-  float detection_threshold = 0.0f;   // on the heatmap logit, strict '>'
-  int nms_window = 5;                 // odd
-  bool pad_to_16 = true;              // zero-pad to a multiple of 16, crop back
+  int max_keypoints = 2048;          // <= 0 keeps every detection
+  float detection_threshold = 0.0f;  // on the heatmap logit, strict '>'
+  int nms_window = 5;                // odd
+  bool pad_to_16 = true;             // zero-pad to a multiple of 16, crop back
   bool channels_last = true;
 };
 

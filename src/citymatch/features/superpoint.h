@@ -12,11 +12,11 @@ namespace citymatch {
 // the reference pipelines (PROTOCOLS.md); LightGlue's own defaults are
 // nms_radius 4 and detection_threshold 0.0005.
 struct SuperPointOptions {
-  int max_keypoints = 2048;           // <= 0 keeps every detection
-  float detection_threshold = 0.0f;   // on the softmax probability, strict '>'
+  int max_keypoints = 2048;          // <= 0 keeps every detection
+  float detection_threshold = 0.0f;  // on the softmax probability, strict '>'
   int nms_radius = 3;
-  int remove_borders = 4;             // px set to -1 along each image edge
-  bool channels_last = true;          // NHWC convolutions (faster on CPU)
+  int remove_borders = 4;     // px set to -1 along each image edge
+  bool channels_last = true;  // NHWC convolutions (faster on CPU)
 };
 
 // MagicLeap SuperPoint v1 (the 24 keys of superpoint_v1.pth: conv1a ...

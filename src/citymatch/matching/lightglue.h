@@ -23,7 +23,7 @@ struct LightGlueOptions {
   // in double and rounded to float once, like the reference's comparison.
   double depth_confidence = -1.0;  // > 0 enables early stopping (reference: 0.95)
   double width_confidence = -1.0;  // > 0 enables point pruning (reference: 0.99)
-  float filter_threshold = 0.1f;  // on the match probability, strict '>'
+  float filter_threshold = 0.1f;   // on the match probability, strict '>'
 };
 
 // LightGlue (cvg/LightGlue lightglue.py): input projection, rotary encoding

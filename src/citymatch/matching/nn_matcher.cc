@@ -1,10 +1,10 @@
 #include "citymatch/matching/nn_matcher.h"
-#include "citymatch/nn/torch_threads.h"
 
 #include <torch/torch.h>
 
 #include "citymatch/core/error.h"
 #include "citymatch/nn/torch_fwd.h"
+#include "citymatch/nn/torch_threads.h"
 
 namespace citymatch {
 namespace {
@@ -20,7 +20,8 @@ torch::Tensor FindNn(const torch::Tensor& sim, const NnMatcherOptions& o) {
   auto [sim_nn, ind_nn] = sim.topk(ratio ? 2 : 1, -1, true, true);
   const torch::Tensor dist_nn = 2 * (1 - sim_nn);
   torch::Tensor mask = torch::ones({sim.size(0)}, torch::kBool);
-  if (ratio) mask = mask.logical_and(dist_nn.select(1, 0) <= (o.ratio * o.ratio) * dist_nn.select(1, 1));
+  if (ratio)
+    mask = mask.logical_and(dist_nn.select(1, 0) <= (o.ratio * o.ratio) * dist_nn.select(1, 1));
   if (o.distance > 0) mask = mask.logical_and(dist_nn.select(1, 0) <= o.distance * o.distance);
   if (o.min_similarity > 0) mask = mask.logical_and(sim_nn.select(1, 0) >= o.min_similarity);
   return torch::where(mask, ind_nn.select(1, 0), torch::full_like(ind_nn.select(1, 0), -1));
