@@ -4,16 +4,16 @@
 #include <opencv2/core.hpp>
 
 #include "citymatch/features/features.h"
-#include "citymatch/features/torch_fwd.h"
+#include "citymatch/nn/torch_fwd.h"
 
 namespace citymatch {
 
 // Defaults are the reference configuration (LightGlue / glue-factory DISK).
 struct DiskOptions {
-  int max_keypoints = 2048;           // <= 0 keeps every detection
-  float detection_threshold = 0.0f;   // on the heatmap logit, strict '>'
-  int nms_window = 5;                 // odd
-  bool pad_to_16 = true;              // zero-pad to a multiple of 16, crop back
+  int max_keypoints = 2048;          // <= 0 keeps every detection
+  float detection_threshold = 0.0f;  // on the heatmap logit, strict '>'
+  int nms_window = 5;                // odd
+  bool pad_to_16 = true;             // zero-pad to a multiple of 16, crop back
   bool channels_last = true;
 };
 

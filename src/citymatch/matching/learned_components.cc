@@ -17,7 +17,6 @@
 #include "citymatch/features/aliked.h"
 #include "citymatch/features/disk.h"
 #include "citymatch/features/superpoint.h"
-#include "citymatch/features/synthetic_weights.h"
 #include "citymatch/features/xfeat.h"
 #include "citymatch/image/image.h"
 #include "citymatch/matching/learned_components.h"
@@ -27,6 +26,7 @@
 #include "citymatch/matching/registry.h"
 #include "citymatch/matching/superglue.h"
 #include "citymatch/nn/checkpoint.h"
+#include "citymatch/nn/synthetic_weights.h"
 #include "citymatch/nn/weights.h"
 
 namespace citymatch {

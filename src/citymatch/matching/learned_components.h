@@ -2,7 +2,7 @@
 
 #include <memory>
 
-#include "citymatch/features/torch_fwd.h"
+#include "citymatch/nn/torch_fwd.h"
 #include "citymatch/matching/method.h"
 
 namespace citymatch {
