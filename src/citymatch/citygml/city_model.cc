@@ -11,6 +11,7 @@
 
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
+#include "citymatch/geometry/polygon.h"
 
 namespace citymatch {
 
@@ -25,16 +26,6 @@ std::string SurfaceTypeName(SurfaceType type) {
     default:
       return "other";
   }
-}
-
-bool IsClosedRing(const std::vector<Eigen::Vector3d>& ring) {
-  return ring.size() >= 2 && ring.front() == ring.back();
-}
-
-std::vector<Eigen::Vector3d> ClosedRing(const std::vector<Eigen::Vector3d>& ring) {
-  std::vector<Eigen::Vector3d> out = ring;
-  if (!out.empty() && !IsClosedRing(out)) out.push_back(out.front());
-  return out;
 }
 
 // Texture URIs are relative to the model file's folder; file:// URLs and

@@ -68,9 +68,4 @@ void WriteCityGml(const CityModel& model, const std::string& path);
 void WriteCityJson(const CityModel& model, const std::string& path, double scale = 0.001,
                    const Eigen::Vector3d& origin = Eigen::Vector3d::Zero());
 
-// The ring with its closing duplicate (first vertex repeated) when it has
-// none, or unchanged.
-std::vector<Eigen::Vector3d> ClosedRing(const std::vector<Eigen::Vector3d>& ring);
-bool IsClosedRing(const std::vector<Eigen::Vector3d>& ring);
-
 }  // namespace citymatch

@@ -15,6 +15,7 @@
 #include "citymatch/core/file_util.h"
 #include "citymatch/datasets/synthetic.h"
 #include "citymatch/datasets/tum_facade.h"
+#include "citymatch/geometry/polygon.h"
 #include "citymatch/image/image.h"
 
 namespace citymatch {

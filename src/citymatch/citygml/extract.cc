@@ -16,6 +16,7 @@
 #include "citymatch/core/file_util.h"
 #include "citymatch/core/log.h"
 #include "citymatch/datasets/tum_facade.h"
+#include "citymatch/geometry/polygon.h"
 #include "citymatch/image/image.h"
 
 namespace citymatch {
@@ -40,55 +41,6 @@ std::string Sanitize(const std::string& s) {
 
 bool TypeSelected(const std::string& selection, SurfaceType type) {
   return selection == "all" || selection == SurfaceTypeName(type);
-}
-
-double StArea(const std::vector<Eigen::Vector2d>& st) {
-  double a = 0;
-  for (size_t i = 0; i < st.size(); ++i) {
-    const Eigen::Vector2d& p = st[i];
-    const Eigen::Vector2d& q = st[(i + 1) % st.size()];
-    a += p.x() * q.y() - q.x() * p.y();
-  }
-  return 0.5 * a;
-}
-
-bool SegmentsCross(const Eigen::Vector2d& a, const Eigen::Vector2d& b, const Eigen::Vector2d& c,
-                   const Eigen::Vector2d& d) {
-  auto orient = [](const Eigen::Vector2d& p, const Eigen::Vector2d& q, const Eigen::Vector2d& r) {
-    const double v = (q - p).x() * (r - p).y() - (q - p).y() * (r - p).x();
-    return (v > 0) - (v < 0);
-  };
-  return orient(a, b, c) * orient(a, b, d) < 0 && orient(c, d, a) * orient(c, d, b) < 0;
-}
-
-// Proper crossings of non-adjacent edges, in the plane of the ring.
-bool SelfIntersects(const std::vector<Eigen::Vector3d>& closed_ring, const Eigen::Vector3d& normal) {
-  std::vector<Eigen::Vector3d> r = closed_ring;
-  if (IsClosedRing(r)) r.pop_back();
-  const size_t n = r.size();
-  if (n < 4) return false;
-  int drop = 0;
-  normal.cwiseAbs().maxCoeff(&drop);
-  const int a0 = (drop + 1) % 3, a1 = (drop + 2) % 3;
-  std::vector<Eigen::Vector2d> p;
-  for (const auto& x : r) p.emplace_back(x[a0] - r[0][a0], x[a1] - r[0][a1]);
-  for (size_t i = 0; i < n; ++i) {
-    for (size_t j = i + 2; j < n; ++j) {
-      if (i == 0 && j == n - 1) continue;
-      if (SegmentsCross(p[i], p[(i + 1) % n], p[j], p[(j + 1) % n])) return true;
-    }
-  }
-  return false;
-}
-
-double Planarity(const std::vector<Eigen::Vector3d>& ring, const Eigen::Vector3d& normal) {
-  if (ring.empty() || normal.norm() == 0) return 0;
-  Eigen::Vector3d c = Eigen::Vector3d::Zero();
-  for (const auto& x : ring) c += x - ring[0];
-  c = c / static_cast<double>(ring.size()) + ring[0];
-  double m = 0;
-  for (const auto& x : ring) m = std::max(m, std::abs((x - c).dot(normal)));
-  return m;
 }
 
 struct TextureCache {
@@ -246,22 +198,22 @@ ExtractReport ExtractFacades(const std::vector<CityModel>& models, const Extract
           skip("zero_area", where + "zero-area ring (" + std::to_string(f.area) + " m^2)");
           continue;
         }
-        double st_area = std::abs(StArea(f.face.st));
+        double st_area = std::abs(SignedArea2dAboutOrigin(f.face.st));
         for (size_t r = 1; r < tex.st.size(); ++r) {
-          if (tex.st[r].size() == s.rings[r].size()) st_area -= std::abs(StArea(tex.st[r]));
+          if (tex.st[r].size() == s.rings[r].size()) st_area -= std::abs(SignedArea2dAboutOrigin(tex.st[r]));
         }
         if (!(st_area > 1e-12)) {
           skip("degenerate_st", where + "texture coordinates span no area");
           continue;
         }
-        f.planarity = Planarity(f.face.xyz, f.normal);
+        f.planarity = MaxPlaneDeviation(f.face.xyz, f.normal);
         if (f.planarity > kPlanarityWarn) {
           const std::string w = where + "non-planar ring (" + std::to_string(f.planarity) +
                                 " m off its plane)";
           report.warnings.push_back(w);
           LogWarning(w);
         }
-        if (SelfIntersects(f.face.xyz, f.normal)) {
+        if (RingSelfIntersects(f.face.xyz, f.normal)) {
           const std::string w = where + "self-intersecting ring";
           report.warnings.push_back(w);
           LogWarning(w);

@@ -183,44 +183,4 @@ void TextureMapping::ComputeResidual(const TexturedFace& face) {
   residual_max_ = max_err;
 }
 
-namespace {
-
-// Newell's sum on coordinates relative to vertex 0 (twice the vector area).
-// `noise` bounds what rounding of the stored absolute coordinates (half an
-// ulp of ~5e6, i.e. ~5e-10 m) can contribute, so a collinear ring at UTM
-// magnitude is recognised as such.
-Eigen::Vector3d NewellSum(const std::vector<Eigen::Vector3d>& ring, double* noise) {
-  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
-  *noise = 0.0;
-  const size_t n = ring.size();
-  if (n < 3) return sum;
-  const Eigen::Vector3d ref = ring[0];
-  double max_abs = 0.0;
-  double edge_sum = 0.0;
-  for (size_t i = 0; i < n; ++i) {
-    const Eigen::Vector3d a = ring[i] - ref;
-    const Eigen::Vector3d b = ring[(i + 1) % n] - ref;
-    sum += a.cross(b);
-    max_abs = std::max(max_abs, ring[i].cwiseAbs().maxCoeff());
-    edge_sum += a.norm() + b.norm();
-  }
-  *noise = 8.0 * std::numeric_limits<double>::epsilon() * max_abs * edge_sum;
-  return sum;
-}
-
-}  // namespace
-
-Eigen::Vector3d RingNormal(const std::vector<Eigen::Vector3d>& ring) {
-  double noise = 0.0;
-  const Eigen::Vector3d sum = NewellSum(ring, &noise);
-  const double norm = sum.norm();
-  if (!(norm > noise)) return Eigen::Vector3d::Zero();
-  return sum / norm;
-}
-
-double RingArea(const std::vector<Eigen::Vector3d>& ring) {
-  double noise = 0.0;
-  return 0.5 * NewellSum(ring, &noise).norm();
-}
-
 }  // namespace citymatch

@@ -61,9 +61,4 @@ class TextureMapping {
   void ComputeResidual(const TexturedFace& face);
 };
 
-// Unit normal of the ring by Newell's method; zero vector if degenerate.
-Eigen::Vector3d RingNormal(const std::vector<Eigen::Vector3d>& ring);
-// Area (m^2) of the ring (Newell).
-double RingArea(const std::vector<Eigen::Vector3d>& ring);
-
 }  // namespace citymatch

@@ -7,6 +7,7 @@
 #include <random>
 
 #include "citymatch/core/error.h"
+#include "citymatch/geometry/polygon.h"
 
 namespace citymatch {
 namespace {

@@ -20,6 +20,7 @@
 #include "citymatch/core/progress.h"
 #include "citymatch/core/timer.h"
 #include "citymatch/datasets/tum_facade.h"
+#include "citymatch/geometry/polygon.h"
 #include "citymatch/geometry/rigid3d.h"
 #include "citymatch/image/image.h"
 
@@ -103,13 +104,6 @@ bool SeedPlane(const TexturedFace& face, FacadePlane* plane, std::string* why) {
   }
 }
 
-// Ring without the closing vertex.
-std::vector<Eigen::Vector3d> OpenRing(const std::vector<Eigen::Vector3d>& ring) {
-  std::vector<Eigen::Vector3d> open = ring;
-  if (open.size() > 1 && (open.front() - open.back()).norm() < 1e-9) open.pop_back();
-  return open;
-}
-
 // ---------------------------------------------------------------------------
 // Rendering.
 
@@ -145,69 +139,9 @@ Eigen::Matrix3d CameraFromTexture(const FacadePlane& plane, int tex_w, int tex_h
   return view.K * cam;
 }
 
-std::vector<Eigen::Vector3d> ClipNear(const std::vector<Eigen::Vector3d>& poly, double near_z) {
-  std::vector<Eigen::Vector3d> out;
-  const size_t n = poly.size();
-  for (size_t i = 0; i < n; ++i) {
-    const Eigen::Vector3d& a = poly[i];
-    const Eigen::Vector3d& b = poly[(i + 1) % n];
-    const bool a_in = a.z() > near_z;
-    const bool b_in = b.z() > near_z;
-    if (a_in) out.push_back(a);
-    if (a_in != b_in) out.push_back(a + (b - a) * ((near_z - a.z()) / (b.z() - a.z())));
-  }
-  return out;
-}
-
-// Clips a 2D polygon to an axis-aligned box; projection keeps straight
-// lines for z > 0, so clipping after projection is exact, and it keeps the
-// rasteriser's fixed-point coordinates in range.
-std::vector<Eigen::Vector2d> ClipBox(std::vector<Eigen::Vector2d> poly, double x0, double y0,
-                                     double x1, double y1) {
-  for (int edge = 0; edge < 4 && !poly.empty(); ++edge) {
-    auto inside = [&](const Eigen::Vector2d& p) {
-      switch (edge) {
-        case 0:
-          return p.x() >= x0;
-        case 1:
-          return p.x() <= x1;
-        case 2:
-          return p.y() >= y0;
-        default:
-          return p.y() <= y1;
-      }
-    };
-    auto cross = [&](const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
-      double f = 0;
-      switch (edge) {
-        case 0:
-          f = (x0 - a.x()) / (b.x() - a.x());
-          break;
-        case 1:
-          f = (x1 - a.x()) / (b.x() - a.x());
-          break;
-        case 2:
-          f = (y0 - a.y()) / (b.y() - a.y());
-          break;
-        default:
-          f = (y1 - a.y()) / (b.y() - a.y());
-          break;
-      }
-      return Eigen::Vector2d(a + (b - a) * f);
-    };
-    std::vector<Eigen::Vector2d> out;
-    for (size_t i = 0; i < poly.size(); ++i) {
-      const Eigen::Vector2d& a = poly[i];
-      const Eigen::Vector2d& b = poly[(i + 1) % poly.size()];
-      if (inside(a)) out.push_back(a);
-      if (inside(a) != inside(b)) out.push_back(cross(a, b));
-    }
-    poly = std::move(out);
-  }
-  return poly;
-}
-
 constexpr double kNearPlane = 0.1;  // metres
+// A last ring vertex this close (m) to the first is its closing duplicate.
+constexpr double kClosingTolerance = 1e-9;
 
 struct ProjectedFace {
   bool in_front = false;
@@ -221,7 +155,7 @@ ProjectedFace ProjectFace(const SceneFace& face, const ViewGeometry& view) {
   const Eigen::Vector3d c = view.R * face.plane.origin + view.t;
   std::vector<Eigen::Vector3d> cam;
   for (const Eigen::Vector3d& x : face.ring) cam.push_back(view.R * (x - face.plane.origin) + c);
-  cam = ClipNear(cam, kNearPlane);
+  cam = ClipPolygonNearPlane(cam, kNearPlane);
   if (cam.size() < 3) return out;
   out.in_front = true;
   std::vector<Eigen::Vector2d> img;
@@ -231,7 +165,7 @@ ProjectedFace ProjectFace(const SceneFace& face, const ViewGeometry& view) {
     img.emplace_back(p.x() / p.z(), p.y() / p.z());
   }
   const double w = view.width, h = view.height;
-  out.image = ClipBox(img, -w, -h, 2 * w, 2 * h);
+  out.image = ClipPolygonToBox(img, -w, -h, 2 * w, 2 * h);
   return out;
 }
 
@@ -240,14 +174,8 @@ double ImageArea(const SceneFace& face, const ViewGeometry& view) {
   const ProjectedFace p = ProjectFace(face, view);
   if (!p.in_front) return 0;
   const std::vector<Eigen::Vector2d> in =
-      ClipBox(p.image, -0.5, -0.5, view.width - 0.5, view.height - 0.5);
-  double area = 0;
-  for (size_t i = 0; i < in.size(); ++i) {
-    const Eigen::Vector2d& a = in[i];
-    const Eigen::Vector2d& b = in[(i + 1) % in.size()];
-    area += a.x() * b.y() - a.y() * b.x();
-  }
-  return std::abs(area) / 2;
+      ClipPolygonToBox(p.image, -0.5, -0.5, view.width - 0.5, view.height - 0.5);
+  return std::abs(SignedArea2dAboutOrigin(in));
 }
 
 cv::Mat RasterisePolygon(const std::vector<Eigen::Vector2d>& poly, cv::Size size) {
@@ -1087,7 +1015,7 @@ SynthReport SynthesizeFromPairs(const SynthFromPairsOptions& options) {
         SceneFace f;
         if (!SeedPlane(e, &f.plane, &why)) continue;
         f.texture = &texture_for(pairs[j]);
-        f.ring = OpenRing(e.xyz);
+        f.ring = OpenRingWithin(e.xyz, kClosingTolerance);
         faces.push_back(f);
         face_pair.push_back(j);
       }
@@ -1249,7 +1177,7 @@ SynthReport SynthesizeProcedural(const SynthProceduralOptions& options) {
     std::string why;
     if (!SeedPlane(b.face, &f.plane, &why)) ThrowError("synth --procedural: " + why);
     f.texture = &b.texture;
-    f.ring = OpenRing(b.face.xyz);
+    f.ring = OpenRingWithin(b.face.xyz, kClosingTolerance);
     faces.push_back(f);
   }
 

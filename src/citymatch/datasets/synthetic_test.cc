@@ -11,6 +11,7 @@
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
 #include "citymatch/datasets/tum_facade.h"
+#include "citymatch/geometry/polygon.h"
 #include "citymatch/image/image.h"
 
 namespace citymatch {
@@ -62,18 +63,6 @@ cv::Vec3d Bilinear(const cv::Mat& rgb, const Eigen::Vector2d& p) {
   return out;
 }
 
-bool InsidePolygon(const std::vector<Eigen::Vector2d>& poly, const Eigen::Vector2d& p) {
-  bool inside = false;
-  for (size_t i = 0, j = poly.size() - 1; i < poly.size(); j = i++) {
-    if ((poly[i].y() > p.y()) != (poly[j].y() > p.y()) &&
-        p.x() < (poly[j].x() - poly[i].x()) * (p.y() - poly[i].y()) / (poly[j].y() - poly[i].y()) +
-                    poly[i].x()) {
-      inside = !inside;
-    }
-  }
-  return inside;
-}
-
 struct ColourCheck {
   int checked = 0;
   int matching = 0;
@@ -103,7 +92,7 @@ ColourCheck CheckColours(const TumDataset& ds, const TumPair& pair, const TumPai
   for (int i = 0; i <= kGrid; ++i) {
     for (int j = 0; j <= kGrid; ++j) {
       const Eigen::Vector2d st = lo + (hi - lo).cwiseProduct(Eigen::Vector2d(i, j) / kGrid);
-      if (!InsidePolygon(inner, st)) continue;
+      if (!InsidePolygon2d(inner, st)) continue;
       const Eigen::Vector3d x_cam =
           pose.cam_from_world.rotation * (m.WorldFromSt(st) - m.origin()) +
           (pose.cam_from_world.rotation * m.origin() + pose.cam_from_world.translation);
@@ -137,7 +126,7 @@ double ProjectedCoverage(const TumDataset& ds, const TumPair& pair, int width, i
       // Texture size 1x1 makes PixelFromSt's result an st offset we undo.
       if (!TexturePixelAt(pair, m, Eigen::Vector2d(x, y), 1, 1, &px)) continue;
       const Eigen::Vector2d st = StFromPixel(px, 1, 1);
-      if (InsidePolygon(face.st, st)) ++inside;
+      if (InsidePolygon2d(face.st, st)) ++inside;
     }
   }
   return static_cast<double>(inside) / total;

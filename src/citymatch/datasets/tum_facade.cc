@@ -8,6 +8,7 @@
 
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
+#include "citymatch/geometry/polygon.h"
 
 namespace citymatch {
 
@@ -96,17 +97,6 @@ int CountDistinct(const std::vector<Eigen::Vector3d>& xyz) {
     }
   }
   return static_cast<int>(seen.size());
-}
-
-// Twice the signed area of the st polygon (shoelace, relative to vertex 0).
-double StDoubleArea(const std::vector<Eigen::Vector2d>& st) {
-  double sum = 0.0;
-  for (size_t i = 0; i < st.size(); ++i) {
-    const Eigen::Vector2d a = st[i] - st[0];
-    const Eigen::Vector2d b = st[(i + 1) % st.size()] - st[0];
-    sum += a.x() * b.y() - a.y() * b.x();
-  }
-  return sum;
 }
 
 }  // namespace
@@ -246,7 +236,7 @@ std::map<std::string, TexturedFace> ReadTextureCoords(const std::string& json_fi
     // Texture coordinates that span no area map no pixel to the wall.
     double st_scale = 0.0;
     for (const Eigen::Vector2d& p : face.st) st_scale = std::max(st_scale, (p - face.st[0]).norm());
-    if (!(std::abs(StDoubleArea(face.st)) > 1e-12 * st_scale * st_scale)) {
+    if (!(std::abs(2.0 * SignedArea2d(face.st)) > 1e-12 * st_scale * st_scale)) {
       ThrowInputError(json_file, line, where + "degenerate ring (texture coordinates collinear)");
     }
     faces.emplace(name, std::move(face));

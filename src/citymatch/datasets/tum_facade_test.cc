@@ -9,6 +9,7 @@
 
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
+#include "citymatch/geometry/polygon.h"
 
 namespace citymatch {
 namespace {

@@ -3,16 +3,9 @@
 #include <opencv2/calib3d.hpp>
 
 #include "citymatch/core/error.h"
+#include "citymatch/geometry/polygon.h"
 
 namespace citymatch {
-
-Eigen::Vector3d CentroidOf(const std::vector<Eigen::Vector3d>& points) {
-  if (points.empty()) return Eigen::Vector3d::Zero();
-  const Eigen::Vector3d ref = points.front();
-  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
-  for (const Eigen::Vector3d& p : points) sum += p - ref;
-  return ref + sum / static_cast<double>(points.size());
-}
 
 const std::vector<double>& AbsolutePoseSweepThresholds() {
   static const std::vector<double> kThresholds = {4, 8, 12, 20, 30};

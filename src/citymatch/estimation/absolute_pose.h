@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "citymatch/geometry/camera.h"
+#include "citymatch/geometry/polygon.h"  // CentroidOf: the report's origin
 #include "citymatch/geometry/rigid3d.h"
 
 namespace citymatch {
@@ -56,10 +57,6 @@ struct AbsolutePoseReport {
 AbsolutePoseReport EstimateAbsolutePose(const std::vector<Eigen::Vector2d>& points2d,
                                         const std::vector<Eigen::Vector3d>& points3d,
                                         const Camera& camera, const AbsolutePoseOptions& options);
-
-// Mean of the points, accumulated relative to the first point so that 1e6
-// magnitudes lose no digits.
-Eigen::Vector3d CentroidOf(const std::vector<Eigen::Vector3d>& points);
 
 // The RANSAC threshold list swept when the threshold is given as -1.
 const std::vector<double>& AbsolutePoseSweepThresholds();

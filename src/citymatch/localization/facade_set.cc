@@ -28,14 +28,6 @@ bool IsImageFile(const fs::path& p) {
          ext == ".tiff" || ext == ".bmp";
 }
 
-double ClosestOnSegment(const Eigen::Vector3d& a, const Eigen::Vector3d& b,
-                        const Eigen::Vector3d& p) {
-  const Eigen::Vector3d ab = b - a;
-  const double len2 = ab.squaredNorm();
-  const double f = len2 > 0 ? std::clamp((p - a).dot(ab) / len2, 0.0, 1.0) : 0.0;
-  return (a + f * ab - p).norm();
-}
-
 }  // namespace
 
 std::string FacadeSet::ImagePath(const std::string& name) const {
@@ -204,56 +196,6 @@ Camera ReadCameraJson(const std::string& file) {
     }
   }
   return cam;
-}
-
-std::vector<Eigen::Vector3d> OpenRing(const std::vector<Eigen::Vector3d>& ring) {
-  std::vector<Eigen::Vector3d> out = ring;
-  if (out.size() > 1 && out.front() == out.back()) out.pop_back();
-  return out;
-}
-
-Eigen::Vector3d RingCentroid(const std::vector<Eigen::Vector3d>& ring) {
-  const std::vector<Eigen::Vector3d> open = OpenRing(ring);
-  if (open.empty()) return Eigen::Vector3d::Zero();
-  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
-  for (const Eigen::Vector3d& x : open) sum += x - open[0];
-  return open[0] + sum / static_cast<double>(open.size());
-}
-
-bool InsidePolygon2d(const std::vector<Eigen::Vector2d>& poly, const Eigen::Vector2d& p) {
-  bool inside = false;
-  const size_t n = poly.size();
-  for (size_t i = 0, j = n - 1; i < n; j = i++) {
-    const Eigen::Vector2d& a = poly[i];
-    const Eigen::Vector2d& b = poly[j];
-    if ((a.y() > p.y()) != (b.y() > p.y()) &&
-        p.x() < (b.x() - a.x()) * (p.y() - a.y()) / (b.y() - a.y()) + a.x()) {
-      inside = !inside;
-    }
-  }
-  return inside;
-}
-
-double DistanceToPolygon(const std::vector<Eigen::Vector3d>& ring, const Eigen::Vector3d& p) {
-  const std::vector<Eigen::Vector3d> open = OpenRing(ring);
-  if (open.empty()) return std::numeric_limits<double>::infinity();
-  const Eigen::Vector3d o = open[0];
-  const Eigen::Vector3d n = RingNormal(open);
-  double best = std::numeric_limits<double>::infinity();
-  for (size_t i = 0; i < open.size(); ++i) {
-    best = std::min(best, ClosestOnSegment(open[i] - o, open[(i + 1) % open.size()] - o, p - o));
-  }
-  if (n.squaredNorm() == 0 || open.size() < 3) return best;
-  // Inside test in the plane: project onto two in-plane axes.
-  const Eigen::Vector3d ax = (open[1] - o).normalized();
-  const Eigen::Vector3d ay = n.cross(ax);
-  std::vector<Eigen::Vector2d> poly;
-  for (const Eigen::Vector3d& x : open) poly.emplace_back((x - o).dot(ax), (x - o).dot(ay));
-  const Eigen::Vector3d q = p - o;
-  if (InsidePolygon2d(poly, Eigen::Vector2d(q.dot(ax), q.dot(ay)))) {
-    best = std::min(best, std::abs(q.dot(n)));
-  }
-  return best;
 }
 
 }  // namespace citymatch

@@ -55,13 +55,4 @@ std::string FormatCameraList(const std::vector<CameraListEntry>& cameras);
 // the missing or invalid key.
 Camera ReadCameraJson(const std::string& file);
 
-// Geometry helpers shared by pair selection and localization.
-// Open ring (closing vertex dropped).
-std::vector<Eigen::Vector3d> OpenRing(const std::vector<Eigen::Vector3d>& ring);
-// Distance from p to the closest point of the planar polygon.
-double DistanceToPolygon(const std::vector<Eigen::Vector3d>& ring, const Eigen::Vector3d& p);
-// Mean of the open ring's vertices (accumulated relative to vertex 0).
-Eigen::Vector3d RingCentroid(const std::vector<Eigen::Vector3d>& ring);
-bool InsidePolygon2d(const std::vector<Eigen::Vector2d>& poly, const Eigen::Vector2d& p);
-
 }  // namespace citymatch

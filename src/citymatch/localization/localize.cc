@@ -14,6 +14,7 @@
 #include "citymatch/estimation/absolute_pose.h"
 #include "citymatch/estimation/absolute_pose_covariance.h"
 #include "citymatch/eval/pair_runner.h"
+#include "citymatch/geometry/polygon.h"
 #include "citymatch/image/image.h"
 #include "citymatch/viz/match_image.h"
 

@@ -9,61 +9,10 @@
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
 #include "citymatch/core/log.h"
+#include "citymatch/geometry/polygon.h"
 
 namespace citymatch {
 namespace {
-
-std::vector<Eigen::Vector3d> ClipNearPlane(const std::vector<Eigen::Vector3d>& poly,
-                                           double near_z) {
-  std::vector<Eigen::Vector3d> out;
-  const size_t n = poly.size();
-  for (size_t i = 0; i < n; ++i) {
-    const Eigen::Vector3d& a = poly[i];
-    const Eigen::Vector3d& b = poly[(i + 1) % n];
-    const bool a_in = a.z() > near_z, b_in = b.z() > near_z;
-    if (a_in) out.push_back(a);
-    if (a_in != b_in) out.push_back(a + (b - a) * ((near_z - a.z()) / (b.z() - a.z())));
-  }
-  return out;
-}
-
-// Sutherland-Hodgman against an axis-aligned box. Exact for a pinhole: the
-// projection of a near-clipped planar polygon is a polygon with straight
-// edges, so clipping after projection equals projecting the frustum clip.
-std::vector<Eigen::Vector2d> ClipToBox(std::vector<Eigen::Vector2d> poly, double x0, double y0,
-                                       double x1, double y1) {
-  for (int edge = 0; edge < 4 && !poly.empty(); ++edge) {
-    const int axis = edge / 2;
-    const double bound = edge == 0 ? x0 : edge == 1 ? x1 : edge == 2 ? y0 : y1;
-    const bool keep_above = edge % 2 == 0;
-    auto inside = [&](const Eigen::Vector2d& p) {
-      return keep_above ? p(axis) >= bound : p(axis) <= bound;
-    };
-    std::vector<Eigen::Vector2d> out;
-    for (size_t i = 0; i < poly.size(); ++i) {
-      const Eigen::Vector2d& a = poly[i];
-      const Eigen::Vector2d& b = poly[(i + 1) % poly.size()];
-      if (inside(a)) out.push_back(a);
-      if (inside(a) != inside(b)) {
-        const double f = (bound - a(axis)) / (b(axis) - a(axis));
-        out.push_back(a + (b - a) * f);
-      }
-    }
-    poly = std::move(out);
-  }
-  return poly;
-}
-
-double PolygonArea(const std::vector<Eigen::Vector2d>& poly) {
-  if (poly.size() < 3) return 0.0;
-  double a = 0;
-  for (size_t i = 0; i < poly.size(); ++i) {
-    const Eigen::Vector2d p = poly[i] - poly[0];
-    const Eigen::Vector2d q = poly[(i + 1) % poly.size()] - poly[0];
-    a += p.x() * q.y() - p.y() * q.x();
-  }
-  return std::abs(a) / 2;
-}
 
 // Camera coordinates of the open ring, computed relative to vertex 0 so the
 // 1e6 world magnitudes cancel exactly once.
@@ -107,13 +56,13 @@ FacadeVisibility ComputeFacadeVisibility(const std::vector<Eigen::Vector3d>& rin
   v.whole_ring_in_front = std::all_of(cam.begin(), cam.end(), [](const Eigen::Vector3d& x) {
     return x.z() > kVisibilityNearPlane;
   });
-  const std::vector<Eigen::Vector3d> clipped = ClipNearPlane(cam, kVisibilityNearPlane);
+  const std::vector<Eigen::Vector3d> clipped = ClipPolygonNearPlane(cam, kVisibilityNearPlane);
   if (clipped.size() < 3) return v;
   v.partly_in_front = true;
   const std::vector<Eigen::Vector2d> img = ProjectPinhole(clipped, camera.K);
-  v.projected_area_px = PolygonArea(img);
-  v.image_polygon = ClipToBox(img, -0.5, -0.5, camera.width - 0.5, camera.height - 0.5);
-  v.in_image_area_px = PolygonArea(v.image_polygon);
+  v.projected_area_px = std::abs(SignedArea2d(img));
+  v.image_polygon = ClipPolygonToBox(img, -0.5, -0.5, camera.width - 0.5, camera.height - 0.5);
+  v.in_image_area_px = std::abs(SignedArea2d(v.image_polygon));
   v.visible_area_px = v.in_image_area_px;
   v.facade_fraction = v.projected_area_px > 0 ? v.visible_area_px / v.projected_area_px : 0.0;
   v.image_coverage = v.visible_area_px / (static_cast<double>(camera.width) * camera.height);

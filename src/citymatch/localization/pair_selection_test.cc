@@ -10,6 +10,7 @@
 #include "citymatch/core/file_util.h"
 #include "citymatch/datasets/synthetic.h"
 #include "citymatch/datasets/tum_facade.h"
+#include "citymatch/geometry/polygon.h"
 
 namespace citymatch {
 namespace {

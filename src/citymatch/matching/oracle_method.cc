@@ -5,25 +5,12 @@
 #include <cmath>
 
 #include "citymatch/core/error.h"
+#include "citymatch/geometry/polygon.h"
 #include "citymatch/matching/registry_internal.h"
 
 namespace citymatch {
 namespace internal {
 namespace {
-
-bool InsidePolygon(const std::vector<Eigen::Vector2d>& poly, const Eigen::Vector2d& p) {
-  bool inside = false;
-  const size_t n = poly.size();
-  for (size_t i = 0, j = n - 1; i < n; j = i++) {
-    const Eigen::Vector2d& a = poly[i];
-    const Eigen::Vector2d& b = poly[j];
-    if ((a.y() > p.y()) != (b.y() > p.y()) &&
-        p.x() < (b.x() - a.x()) * (p.y() - a.y()) / (b.y() - a.y()) + a.x()) {
-      inside = !inside;
-    }
-  }
-  return inside;
-}
 
 class OracleMethod : public Method {
  public:
@@ -57,7 +44,7 @@ class OracleMethod : public Method {
     for (double y = lo.y() + step / 2; y <= hi.y(); y += step) {
       for (double x = lo.x() + step / 2; x <= hi.x(); x += step) {
         const Eigen::Vector2d px(x, y);
-        if (!InsidePolygon(ring_px, px)) continue;
+        if (!InsidePolygon2d(ring_px, px)) continue;
         const Eigen::Vector3d world = mapping.WorldFromPixel(px, w, h);
         const Eigen::Vector3d x_cam = gt->cam_from_world * world;
         if (!(x_cam.z() > 0)) continue;
