@@ -21,6 +21,7 @@
 #include "citymatch/core/timer.h"
 #include "citymatch/datasets/tum_facade.h"
 #include "citymatch/geometry/polygon.h"
+#include "citymatch/geometry/pose_io.h"
 #include "citymatch/geometry/rigid3d.h"
 #include "citymatch/image/image.h"
 
@@ -884,25 +885,6 @@ void WriteProceduralModel(const std::string& out_dir, const Eigen::Vector3d& off
   }
   WriteCityGml(model, JoinPath(model_dir, "procedural.gml"));
   WriteCityJson(model, JoinPath(model_dir, "procedural.city.json"), 0.001, offset);
-}
-
-std::string FormatCameraLine(const std::string& image, const Eigen::Matrix3d& k,
-                             const Rigid3d& cam_from_world, int width, int height) {
-  std::string line = image;
-  char buf[40];
-  auto add = [&](double v) {
-    std::snprintf(buf, sizeof(buf), " %.17g", v);
-    line += buf;
-  };
-  for (int r = 0; r < 3; ++r) {
-    for (int c = 0; c < 3; ++c) add(k(r, c));
-  }
-  for (int r = 0; r < 3; ++r) {
-    for (int c = 0; c < 3; ++c) add(cam_from_world.rotation(r, c));
-  }
-  for (int r = 0; r < 3; ++r) add(cam_from_world.translation(r));
-  line += " " + std::to_string(width) + " " + std::to_string(height) + "\n";
-  return line;
 }
 
 }  // namespace

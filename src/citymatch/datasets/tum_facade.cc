@@ -8,22 +8,17 @@
 
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
+#include "citymatch/core/format.h"
 #include "citymatch/geometry/polygon.h"
+#include "citymatch/geometry/pose_io.h"
 
 namespace citymatch {
 
 namespace {
 
 constexpr int kPairFields = 23;
-constexpr double kRotationTolerance = 1e-4;
 // Below this a ring has no usable plane (a real wall is >= 1 m^2).
 constexpr double kMinRingArea = 1e-9;
-
-std::string FormatDouble(double v) {
-  char buf[32];
-  std::snprintf(buf, sizeof(buf), "%.17g", v);
-  return buf;
-}
 
 std::string FormatShort(double v, const char* fmt) {
   char buf[64];
@@ -37,17 +32,6 @@ std::string PairFieldName(int field) {
   if (i < 9) return "K[" + std::to_string(i) + "]";
   if (i < 18) return "R[" + std::to_string(i - 9) + "]";
   return "t[" + std::to_string(i - 18) + "]";
-}
-
-// Returns an empty string when K is a pinhole intrinsic matrix, else why not.
-std::string IntrinsicDefect(const Eigen::Matrix3d& k) {
-  if (k(1, 0) != 0.0 || k(2, 0) != 0.0 || k(2, 1) != 0.0) return "not upper triangular";
-  if (std::abs(k(2, 2) - 1.0) > 1e-12) return "K[8] = " + FormatDouble(k(2, 2)) + ", expected 1";
-  if (!(k(0, 0) > 0.0) || !(k(1, 1) > 0.0)) {
-    return "focal lengths must be positive (fx " + FormatDouble(k(0, 0)) + ", fy " +
-           FormatDouble(k(1, 1)) + ")";
-  }
-  return "";
 }
 
 // 1-based line of the first `"key"` followed by a colon in the raw JSON
@@ -114,36 +98,24 @@ std::vector<TumPair> ReadTumPairs(const std::string& pairs_file) {
                           " fields (facade_image camera_image K(9) R(9) t(3)), found " +
                           std::to_string(tok.size()));
     }
-    double v[kPairFields - 2];
-    for (int f = 3; f <= kPairFields; ++f) {
-      if (!ParseFiniteDouble(tok[f - 1], &v[f - 3])) {
-        ThrowInputError(pairs_file, line,
-                        "field " + std::to_string(f) + " (" + PairFieldName(f) +
-                            ") is not a finite number: '" + tok[f - 1] + "'");
-      }
-    }
+    const std::vector<double> v = ParseFiniteFields(
+        pairs_file, line, tok, 2, kPairFields - 2, [](int field, const std::string& token) {
+          return "field " + std::to_string(field) + " (" + PairFieldName(field) +
+                 ") is not a finite number: '" + token + "'";
+        });
     TumPair p;
     p.facade_path = tok[0];
     p.image_path = tok[1];
     p.line = line;
-    Eigen::Matrix3d r;
-    for (int i = 0; i < 9; ++i) {
-      p.K(i / 3, i % 3) = v[i];
-      r(i / 3, i % 3) = v[9 + i];
-    }
-    const Eigen::Vector3d t(v[18], v[19], v[20]);
-    const std::string k_defect = IntrinsicDefect(p.K);
+    p.K = Matrix3dFromRowMajor(v, 0);
+    const Eigen::Matrix3d r = Matrix3dFromRowMajor(v, 9);
+    const Eigen::Vector3d t = Vector3dFrom(v, 18);
+    const std::string k_defect = IntrinsicDefect(p.K, /*allow_skew=*/true);
     if (!k_defect.empty()) {
       ThrowInputError(pairs_file, line, "K is not an intrinsic matrix: " + k_defect);
     }
-    // The seed stores R to 6 decimals (defect ~1e-6); 1e-4 catches a
-    // transposed, scaled or garbled matrix, not rounding.
-    const double defect = RotationDefect(r);
-    if (!(defect <= kRotationTolerance)) {
-      ThrowInputError(
-          pairs_file, line,
-          "R is not a rotation (max defect " + FormatShort(defect, "%.1e") + " > 1e-4)");
-    }
+    // The seed stores R to 6 decimals (defect ~1e-6).
+    CheckPoseFileRotation(pairs_file, line, r);
     p.cam_from_world = Rigid3d(r, t);
     pairs.push_back(p);
   }
@@ -154,9 +126,9 @@ std::string FormatTumPairs(const std::vector<TumPair>& pairs) {
   std::string out;
   for (const TumPair& p : pairs) {
     out += p.facade_path + " " + p.image_path;
-    for (int i = 0; i < 9; ++i) out += " " + FormatDouble(p.K(i / 3, i % 3));
-    for (int i = 0; i < 9; ++i) out += " " + FormatDouble(p.cam_from_world.rotation(i / 3, i % 3));
-    for (int i = 0; i < 3; ++i) out += " " + FormatDouble(p.cam_from_world.translation(i));
+    AppendRowMajor(p.K, &out);
+    AppendRowMajor(p.cam_from_world.rotation, &out);
+    AppendVector(p.cam_from_world.translation, &out);
     out += "\n";
   }
   return out;
@@ -249,10 +221,10 @@ std::string FormatTextureCoords(const std::map<std::string, TexturedFace>& faces
   for (const auto& [name, face] : faces) {
     std::string st, xyz;
     for (const Eigen::Vector2d& p : face.st) {
-      for (int i = 0; i < 2; ++i) st += (st.empty() ? "" : " ") + FormatDouble(p(i));
+      for (int i = 0; i < 2; ++i) st += (st.empty() ? "" : " ") + FormatRoundTrip(p(i));
     }
     for (const Eigen::Vector3d& p : face.xyz) {
-      for (int i = 0; i < 3; ++i) xyz += (xyz.empty() ? "" : " ") + FormatDouble(p(i));
+      for (int i = 0; i < 3; ++i) xyz += (xyz.empty() ? "" : " ") + FormatRoundTrip(p(i));
     }
     root[name] = {{"st", st}, {"xyz", xyz}};
   }

@@ -3,23 +3,17 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
 #include <filesystem>
 
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
 #include "citymatch/datasets/tum_facade.h"
+#include "citymatch/geometry/pose_io.h"
 
 namespace citymatch {
 namespace {
 
 namespace fs = std::filesystem;
-
-std::string FormatDouble(double v) {
-  char buf[32];
-  std::snprintf(buf, sizeof(buf), "%.17g", v);
-  return buf;
-}
 
 bool IsImageFile(const fs::path& p) {
   std::string ext = p.extension().string();
@@ -102,20 +96,16 @@ std::vector<CameraListEntry> ReadCameraList(const std::string& file) {
                       "expected 24 fields `image_path K(9) R(9) t(3) width height`, got " +
                           std::to_string(tok.size()));
     }
-    double v[23];
-    for (int i = 0; i < 23; ++i) {
-      if (!ParseFiniteDouble(tok[i + 1], &v[i])) {
-        ThrowInputError(
-            file, line,
-            "field " + std::to_string(i + 2) + " '" + tok[i + 1] + "' is not a finite number");
-      }
-    }
+    const std::vector<double> v =
+        ParseFiniteFields(file, line, tok, 1, 23, [](int field, const std::string& token) {
+          return "field " + std::to_string(field) + " '" + token + "' is not a finite number";
+        });
     CameraListEntry e;
     e.line = line;
     e.image_path = tok[0];
-    for (int i = 0; i < 9; ++i) e.camera.K(i / 3, i % 3) = v[i];
-    for (int i = 0; i < 9; ++i) e.cam_from_world.rotation(i / 3, i % 3) = v[9 + i];
-    for (int i = 0; i < 3; ++i) e.cam_from_world.translation(i) = v[18 + i];
+    e.camera.K = Matrix3dFromRowMajor(v, 0);
+    e.cam_from_world.rotation = Matrix3dFromRowMajor(v, 9);
+    e.cam_from_world.translation = Vector3dFrom(v, 18);
     if (v[21] != std::floor(v[21]) || v[22] != std::floor(v[22]) || v[21] < 1 || v[22] < 1) {
       ThrowInputError(file, line, "width and height must be positive integers");
     }
@@ -137,11 +127,8 @@ std::vector<CameraListEntry> ReadCameraList(const std::string& file) {
 std::string FormatCameraList(const std::vector<CameraListEntry>& cameras) {
   std::string out;
   for (const CameraListEntry& e : cameras) {
-    out += e.image_path;
-    for (int i = 0; i < 9; ++i) out += " " + FormatDouble(e.camera.K(i / 3, i % 3));
-    for (int i = 0; i < 9; ++i) out += " " + FormatDouble(e.cam_from_world.rotation(i / 3, i % 3));
-    for (int i = 0; i < 3; ++i) out += " " + FormatDouble(e.cam_from_world.translation(i));
-    out += " " + std::to_string(e.camera.width) + " " + std::to_string(e.camera.height) + "\n";
+    out += FormatCameraLine(e.image_path, e.camera.K, e.cam_from_world, e.camera.width,
+                            e.camera.height);
   }
   return out;
 }
