@@ -11,10 +11,10 @@
 
 #include "citymatch/citygml/crs.h"
 #include "citymatch/citygml/extract.h"
+#include "citymatch/citygml/texture_coords_io.h"
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
 #include "citymatch/datasets/synthetic.h"
-#include "citymatch/datasets/tum_facade.h"
 #include "citymatch/geometry/polygon.h"
 #include "citymatch/image/image.h"
 

@@ -12,10 +12,10 @@
 #include <sstream>
 
 #include "citymatch/citygml/crs.h"
+#include "citymatch/citygml/texture_coords_io.h"
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
 #include "citymatch/core/log.h"
-#include "citymatch/datasets/tum_facade.h"
 #include "citymatch/geometry/polygon.h"
 #include "citymatch/image/image.h"
 

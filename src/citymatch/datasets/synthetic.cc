@@ -13,6 +13,7 @@
 #include <sstream>
 
 #include "citymatch/citygml/city_model.h"
+#include "citymatch/citygml/texture_coords_io.h"
 #include "citymatch/citygml/texture_mapping.h"
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
@@ -71,16 +72,6 @@ std::string Extension(const std::string& path) {
 std::string ReplaceExtension(const std::string& path, const std::string& ext) {
   const std::string old = Extension(path);
   return path.substr(0, path.size() - old.size()) + ext;
-}
-
-// The raw texture_coords.json entries, copied verbatim into the output so
-// the output's numbers are exactly the input's strings.
-nlohmann::json ReadRawCoords(const std::string& file) {
-  try {
-    return nlohmann::json::parse(ReadFile(file));
-  } catch (const nlohmann::json::exception& e) {
-    ThrowError(file + ": malformed JSON: " + e.what());
-  }
 }
 
 // The plane of a face: X = origin + basis (st - st_origin), from the seed's
@@ -922,7 +913,7 @@ SynthReport SynthesizeFromPairs(const SynthFromPairsOptions& options) {
                ")");
   }
   const std::map<std::string, TexturedFace> coords = ReadTextureCoords(coords_file);
-  const nlohmann::json raw_coords = ReadRawCoords(coords_file);
+  const nlohmann::json raw_coords = ReadRawTextureCoords(coords_file);
 
   std::map<std::string, cv::Mat> textures;  // by resolved path
   auto texture_for = [&](const TumPair& p) -> const cv::Mat& {

@@ -1,15 +1,8 @@
 #include "citymatch/datasets/tum_facade.h"
 
-#include <algorithm>
-#include <cctype>
-#include <cmath>
-#include <cstdio>
-#include <nlohmann/json.hpp>
-
+#include "citymatch/citygml/texture_coords_io.h"
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
-#include "citymatch/core/format.h"
-#include "citymatch/geometry/polygon.h"
 #include "citymatch/geometry/pose_io.h"
 
 namespace citymatch {
@@ -17,14 +10,6 @@ namespace citymatch {
 namespace {
 
 constexpr int kPairFields = 23;
-// Below this a ring has no usable plane (a real wall is >= 1 m^2).
-constexpr double kMinRingArea = 1e-9;
-
-std::string FormatShort(double v, const char* fmt) {
-  char buf[64];
-  std::snprintf(buf, sizeof(buf), fmt, v);
-  return buf;
-}
 
 // Name of a 1-based numeric field of a pairs line, for error messages.
 std::string PairFieldName(int field) {
@@ -32,55 +17,6 @@ std::string PairFieldName(int field) {
   if (i < 9) return "K[" + std::to_string(i) + "]";
   if (i < 18) return "R[" + std::to_string(i - 9) + "]";
   return "t[" + std::to_string(i - 18) + "]";
-}
-
-// 1-based line of the first `"key"` followed by a colon in the raw JSON
-// text; 0 when not found. nlohmann keeps no positions, and naming the line
-// is what lets a user find the entry in a 37-entry file.
-int LineOfKey(const std::string& text, const std::string& key) {
-  const std::string quoted = "\"" + key + "\"";
-  size_t pos = 0;
-  while ((pos = text.find(quoted, pos)) != std::string::npos) {
-    size_t after = pos + quoted.size();
-    while (after < text.size() && std::isspace(static_cast<unsigned char>(text[after]))) ++after;
-    if (after < text.size() && text[after] == ':') {
-      return 1 + static_cast<int>(std::count(text.begin(), text.begin() + pos, '\n'));
-    }
-    pos += quoted.size();
-  }
-  return 0;
-}
-
-int LineOfByte(const std::string& text, size_t byte) {
-  byte = std::min(byte, text.size());
-  return 1 + static_cast<int>(std::count(text.begin(), text.begin() + byte, '\n'));
-}
-
-std::vector<double> ParseNumberList(const std::string& file, int line, const std::string& entry,
-                                    const std::string& key, const std::string& value) {
-  std::vector<double> out;
-  const std::vector<std::string> tokens = SplitWhitespace(value);
-  out.reserve(tokens.size());
-  for (size_t i = 0; i < tokens.size(); ++i) {
-    double v = 0.0;
-    if (!ParseFiniteDouble(tokens[i], &v)) {
-      ThrowInputError(file, line,
-                      "entry '" + entry + "': \"" + key + "\" value " + std::to_string(i + 1) +
-                          " is not a finite number: '" + tokens[i] + "'");
-    }
-    out.push_back(v);
-  }
-  return out;
-}
-
-int CountDistinct(const std::vector<Eigen::Vector3d>& xyz) {
-  std::vector<Eigen::Vector3d> seen;
-  for (const Eigen::Vector3d& p : xyz) {
-    if (std::none_of(seen.begin(), seen.end(), [&](const Eigen::Vector3d& q) { return q == p; })) {
-      seen.push_back(p);
-    }
-  }
-  return static_cast<int>(seen.size());
 }
 
 }  // namespace
@@ -132,103 +68,6 @@ std::string FormatTumPairs(const std::vector<TumPair>& pairs) {
     out += "\n";
   }
   return out;
-}
-
-std::map<std::string, TexturedFace> ReadTextureCoords(const std::string& json_file) {
-  const std::string text = ReadFile(json_file);
-  nlohmann::json root;
-  try {
-    root = nlohmann::json::parse(text);
-  } catch (const nlohmann::json::parse_error& e) {
-    ThrowInputError(json_file, LineOfByte(text, e.byte > 0 ? e.byte - 1 : 0),
-                    "malformed JSON (byte " + std::to_string(e.byte) + "): " + e.what());
-  }
-  if (!root.is_object()) {
-    ThrowInputError(json_file, 1,
-                    "expected a JSON object keyed by texture file name, found " +
-                        std::string(root.type_name()));
-  }
-  std::map<std::string, TexturedFace> faces;
-  for (auto it = root.begin(); it != root.end(); ++it) {
-    const std::string& name = it.key();
-    const int line = LineOfKey(text, name);
-    const std::string where = "entry '" + name + "': ";
-    const nlohmann::json& value = it.value();
-    if (!value.is_object()) {
-      ThrowInputError(json_file, line, where + "expected an object with \"st\" and \"xyz\"");
-    }
-    for (const char* key : {"st", "xyz"}) {
-      if (!value.contains(key)) {
-        ThrowInputError(json_file, line, where + "missing key \"" + key + "\"");
-      }
-      if (!value[key].is_string()) {
-        ThrowInputError(json_file, line,
-                        where + "\"" + key +
-                            "\" must be a string of space-separated numbers, found " +
-                            value[key].type_name());
-      }
-    }
-    const std::vector<double> st =
-        ParseNumberList(json_file, line, name, "st", value["st"].get<std::string>());
-    const std::vector<double> xyz =
-        ParseNumberList(json_file, line, name, "xyz", value["xyz"].get<std::string>());
-    if (st.size() % 2 != 0) {
-      ThrowInputError(json_file, line,
-                      where + "\"st\" has " + std::to_string(st.size()) +
-                          " values, expected an even count (s t pairs)");
-    }
-    if (xyz.size() % 3 != 0) {
-      ThrowInputError(json_file, line,
-                      where + "\"xyz\" has " + std::to_string(xyz.size()) +
-                          " values, expected a multiple of 3 (X Y Z triples)");
-    }
-    if (st.size() / 2 != xyz.size() / 3) {
-      ThrowInputError(json_file, line,
-                      where + "vertex count mismatch: " + std::to_string(st.size() / 2) +
-                          " st vertices vs " + std::to_string(xyz.size() / 3) + " xyz vertices");
-    }
-    TexturedFace face;
-    face.name = name;
-    for (size_t i = 0; i < st.size() / 2; ++i) {
-      face.st.emplace_back(st[2 * i], st[2 * i + 1]);
-      face.xyz.emplace_back(xyz[3 * i], xyz[3 * i + 1], xyz[3 * i + 2]);
-    }
-    const int distinct = CountDistinct(face.xyz);
-    if (distinct < 3) {
-      ThrowInputError(json_file, line,
-                      where + "ring has " + std::to_string(distinct) +
-                          " distinct vertices, expected at least 3");
-    }
-    const double area = RingArea(face.xyz);
-    if (!(area >= kMinRingArea) || RingNormal(face.xyz).isZero(0.0)) {
-      ThrowInputError(json_file, line,
-                      where + "degenerate ring (area " + FormatShort(area, "%.3g") +
-                          " m^2, vertices collinear or coincident)");
-    }
-    // Texture coordinates that span no area map no pixel to the wall.
-    double st_scale = 0.0;
-    for (const Eigen::Vector2d& p : face.st) st_scale = std::max(st_scale, (p - face.st[0]).norm());
-    if (!(std::abs(2.0 * SignedArea2d(face.st)) > 1e-12 * st_scale * st_scale)) {
-      ThrowInputError(json_file, line, where + "degenerate ring (texture coordinates collinear)");
-    }
-    faces.emplace(name, std::move(face));
-  }
-  return faces;
-}
-
-std::string FormatTextureCoords(const std::map<std::string, TexturedFace>& faces) {
-  nlohmann::ordered_json root = nlohmann::ordered_json::object();
-  for (const auto& [name, face] : faces) {
-    std::string st, xyz;
-    for (const Eigen::Vector2d& p : face.st) {
-      for (int i = 0; i < 2; ++i) st += (st.empty() ? "" : " ") + FormatRoundTrip(p(i));
-    }
-    for (const Eigen::Vector3d& p : face.xyz) {
-      for (int i = 0; i < 3; ++i) xyz += (xyz.empty() ? "" : " ") + FormatRoundTrip(p(i));
-    }
-    root[name] = {{"st", st}, {"xyz", xyz}};
-  }
-  return root.dump(4) + "\n";
 }
 
 std::string TumDataset::FacadeImagePath(const TumPair& p) const {

@@ -29,13 +29,6 @@ std::vector<TumPair> ReadTumPairs(const std::string& pairs_file);
 // Writes a pairs file in the seed format (full double precision, LF).
 std::string FormatTumPairs(const std::vector<TumPair>& pairs);
 
-// Parses texture_coords.json: { basename: {"st": "s t ...", "xyz": "X Y Z ..."} }.
-// Errors name the file and the entry: malformed JSON (with line), missing
-// keys, non-numeric or non-finite values, count mismatch (st vs xyz), fewer
-// than three distinct vertices, zero-area (degenerate) ring.
-std::map<std::string, TexturedFace> ReadTextureCoords(const std::string& json_file);
-std::string FormatTextureCoords(const std::map<std::string, TexturedFace>& faces);
-
 // A whole dataset in the seed layout: root folder + pairs + faces, with
 // every referenced image and texture entry checked to exist.
 struct TumDataset {

@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <iostream>
 
+#include "citymatch/citygml/texture_coords_io.h"
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
 #include "citymatch/geometry/polygon.h"

@@ -5,9 +5,9 @@
 #include <cmath>
 #include <filesystem>
 
+#include "citymatch/citygml/texture_coords_io.h"
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
-#include "citymatch/datasets/tum_facade.h"
 #include "citymatch/geometry/pose_io.h"
 
 namespace citymatch {

@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <set>
 
+#include "citymatch/citygml/texture_coords_io.h"
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
 #include "citymatch/datasets/synthetic.h"
