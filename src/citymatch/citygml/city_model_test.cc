@@ -1,10 +1,8 @@
 #include "citymatch/citygml/city_model.h"
 
 #include <gtest/gtest.h>
-#include <unistd.h>
 
 #include <cmath>
-#include <filesystem>
 #include <iostream>
 #include <regex>
 #include <set>
@@ -14,6 +12,7 @@
 #include "citymatch/citygml/texture_coords_io.h"
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
+#include "citymatch/core/test_util.h"
 #include "citymatch/datasets/synthetic.h"
 #include "citymatch/geometry/polygon.h"
 #include "citymatch/image/image.h"
@@ -24,15 +23,6 @@ namespace {
 const std::string kShared = CITYMATCH_SHARED_DIR;
 const std::string kPlateau = kShared + "/data/citygml/plateau/53392642_bldg_6697_op2.gml";
 const std::string kTum = kShared + "/data/citygml/tum2twin_lod2/";
-
-std::string TempDir(const std::string& name) {
-  const std::string d = (std::filesystem::temp_directory_path() /
-                         ("citymatch_citygml_" + std::to_string(getpid()) + "_" + name))
-                            .string();
-  std::filesystem::remove_all(d);
-  std::filesystem::create_directories(d);
-  return d;
-}
 
 TEST(Crs, NormalisesSpellings) {
   EXPECT_EQ(NormalizeCrsName("http://www.opengis.net/def/crs/EPSG/0/6697"), "EPSG:6697");
@@ -126,7 +116,7 @@ TEST(CityGml, PlateauTexturedWallsAndTextures) {
 TEST(CityGml, PlateauExtractToJapanPlaneNine) {
   ExtractOptions o;
   o.models = {kPlateau};
-  o.out_dir = TempDir("plateau");
+  o.out_dir = FreshTempDir("citygml", "plateau");
   o.target_crs = "EPSG:6677";
   const ExtractReport r = RunCitygmlExtract(o);
   ASSERT_TRUE(r.ok()) << r.Format();
@@ -170,7 +160,8 @@ TEST(CityGml, TumWallRingOfTextureCoordsEntry) {
     EXPECT_EQ(s.building_id, "DEBY_LOD2_4906970");
     if (s.rings[0].size() != want.xyz.size()) continue;
     double d = 0;
-    for (size_t i = 0; i < want.xyz.size(); ++i) d = std::max(d, (s.rings[0][i] - want.xyz[i]).norm());
+    for (size_t i = 0; i < want.xyz.size(); ++i)
+      d = std::max(d, (s.rings[0][i] - want.xyz[i]).norm());
     if (d < 1e-3) {
       ++found;
       EXPECT_EQ(s.type, SurfaceType::kWall);
@@ -199,7 +190,7 @@ TEST(CityGml, TumInnerRingsRead) {
 const std::string& ProceduralScene() {
   static const std::string dir = [] {
     SynthProceduralOptions o;
-    o.out_dir = TempDir("procedural");
+    o.out_dir = FreshTempDir("citygml", "procedural");
     o.num_buildings = 4;
     o.num_cameras = 4;
     o.texture_long_side = 256;
@@ -338,7 +329,7 @@ bool Mentions(const ExtractReport& r, const std::string& file, const std::string
 }
 
 TEST(Robustness, BadSurfacesAreNamedAndOthersKept) {
-  const std::string dir = TempDir("robust");
+  const std::string dir = FreshTempDir("citygml", "robust");
   const CityModel m = SmallModel(dir);
   for (const std::string file : {"small.gml", "small.city.json"}) {
     const std::string path = JoinPath(dir, file);
@@ -373,7 +364,7 @@ TEST(Robustness, BadSurfacesAreNamedAndOthersKept) {
 }
 
 TEST(Robustness, MalformedFilesAndUnknownCrs) {
-  const std::string dir = TempDir("malformed");
+  const std::string dir = FreshTempDir("citygml", "malformed");
   const std::string bad_xml = JoinPath(dir, "bad.gml");
   WriteFileAtomic(bad_xml, "<?xml version=\"1.0\"?>\n<core:CityModel xmlns:core=\"x\"><a></b>");
   const std::string bad_json = JoinPath(dir, "bad.city.json");

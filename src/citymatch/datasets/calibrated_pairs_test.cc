@@ -1,12 +1,12 @@
 #include "citymatch/datasets/calibrated_pairs.h"
 
 #include <gtest/gtest.h>
-#include <unistd.h>
 
 #include <filesystem>
 
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
+#include "citymatch/core/test_util.h"
 
 namespace citymatch {
 namespace {
@@ -14,31 +14,6 @@ namespace {
 namespace fs = std::filesystem;
 
 const std::string kTempleRoot = std::string(CITYMATCH_SHARED_DIR) + "/data/temple_md1500";
-
-class TempDir {
- public:
-  TempDir() {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    path_ = (fs::temp_directory_path() / ("citymatch_" + std::string(info->test_suite_name()) +
-                                          "_" + info->name() + "_" + std::to_string(::getpid())))
-                .string();
-    fs::remove_all(path_);
-    fs::create_directories(path_);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path_, ec);
-  }
-  std::string Write(const std::string& name, const std::string& contents) const {
-    const std::string p = JoinPath(path_, name);
-    WriteFileAtomic(p, contents);
-    return p;
-  }
-  const std::string& path() const { return path_; }
-
- private:
-  std::string path_;
-};
 
 template <typename Fn>
 void ExpectErrorContaining(Fn fn, const std::vector<std::string>& pieces) {
@@ -81,7 +56,7 @@ TEST(CalibratedPairs, LoadsTheTempleDataset) {
 }
 
 TEST(CalibratedPairs, RoundTripsThroughFormat) {
-  TempDir dir;
+  ScopedTempDir dir;
   const std::string f = dir.Write("p.txt", Line(kK, kK, kIdentityPose));
   const std::vector<CalibratedPair> a = ReadCalibratedPairs(f);
   const std::vector<CalibratedPair> b =
@@ -92,7 +67,7 @@ TEST(CalibratedPairs, RoundTripsThroughFormat) {
 }
 
 TEST(CalibratedPairs, ErrorsNameFileLineAndProblem) {
-  TempDir dir;
+  ScopedTempDir dir;
   const std::string good = Line(kK, kK, kIdentityPose);
   const std::string few = dir.Write("few.txt", good + "a.png b.png 1 2 3\n");
   ExpectErrorContaining([&] { ReadCalibratedPairs(few); }, {few + ":2:", "32 fields", "found 5"});
@@ -118,7 +93,7 @@ TEST(CalibratedPairs, ErrorsNameFileLineAndProblem) {
 }
 
 TEST(CalibratedPairs, MissingImageNamesFileAndLine) {
-  TempDir dir;
+  ScopedTempDir dir;
   fs::create_directories(JoinPath(dir.path(), "images"));
   dir.Write("images/a.png", "x");
   dir.Write("images/b.png", "x");

@@ -1,43 +1,17 @@
 #include "citymatch/datasets/hpatches.h"
 
 #include <gtest/gtest.h>
-#include <unistd.h>
 
 #include <filesystem>
 
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
+#include "citymatch/core/test_util.h"
 
 namespace citymatch {
 namespace {
 
 namespace fs = std::filesystem;
-
-class TempDir {
- public:
-  TempDir() {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    path_ = (fs::temp_directory_path() / ("citymatch_" + std::string(info->test_suite_name()) +
-                                          "_" + info->name() + "_" + std::to_string(::getpid())))
-                .string();
-    fs::remove_all(path_);
-    fs::create_directories(path_);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path_, ec);
-  }
-  std::string Write(const std::string& name, const std::string& contents) const {
-    const std::string p = JoinPath(path_, name);
-    CreateDirectories(DirName(p));
-    WriteFileAtomic(p, contents);
-    return p;
-  }
-  const std::string& path() const { return path_; }
-
- private:
-  std::string path_;
-};
 
 std::string ErrorOf(const std::function<void()>& f) {
   try {
@@ -50,7 +24,7 @@ std::string ErrorOf(const std::function<void()>& f) {
 
 // A sequence folder with (empty) images and scaled-identity homographies;
 // the listing does not decode images.
-void MakeSequence(const TempDir& dir, const std::string& seq) {
+void MakeSequence(const ScopedTempDir& dir, const std::string& seq) {
   const std::string base = "hpatches-sequences-release/" + seq + "/";
   for (int i = 1; i <= 6; ++i) dir.Write(base + std::to_string(i) + ".ppm", "P6");
   for (int q = 2; q <= 6; ++q) {
@@ -60,7 +34,7 @@ void MakeSequence(const TempDir& dir, const std::string& seq) {
 }
 
 TEST(HPatches, ListsPairsSkipsExcludedAndFiltersSubsets) {
-  TempDir dir;
+  ScopedTempDir dir;
   for (const char* seq : {"v_zebra", "i_ajuntament", "v_graffiti", "i_dc", "v_talent"}) {
     MakeSequence(dir, seq);
   }
@@ -87,7 +61,7 @@ TEST(HPatches, ListsPairsSkipsExcludedAndFiltersSubsets) {
 }
 
 TEST(HPatches, MissingImageNamesTheFile) {
-  TempDir dir;
+  ScopedTempDir dir;
   MakeSequence(dir, "v_graffiti");
   fs::remove(JoinPath(dir.path(), "hpatches-sequences-release/v_graffiti/4.ppm"));
   const std::string e = ErrorOf([&] { ListHPatchesPairs(dir.path(), ""); });
@@ -96,13 +70,13 @@ TEST(HPatches, MissingImageNamesTheFile) {
 }
 
 TEST(HPatches, EmptyOrMissingRootIsAnError) {
-  TempDir dir;
+  ScopedTempDir dir;
   EXPECT_NE(ErrorOf([&] { ListHPatchesPairs(dir.path(), ""); }), "");
   EXPECT_NE(ErrorOf([&] { ListHPatchesPairs(JoinPath(dir.path(), "nope"), ""); }), "");
 }
 
 TEST(HPatches, HomographyParseErrorsNameFileAndProblem) {
-  TempDir dir;
+  ScopedTempDir dir;
   const std::string ok = dir.Write("H_ok", "1 0 5\n 0 1 -2 \n0 0 1\n\n");
   const Eigen::Matrix3d h = ReadHPatchesHomography(ok);
   EXPECT_DOUBLE_EQ(h(0, 2), 5.0);

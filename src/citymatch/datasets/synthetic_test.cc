@@ -1,7 +1,6 @@
 #include "citymatch/datasets/synthetic.h"
 
 #include <gtest/gtest.h>
-#include <unistd.h>
 
 #include <Eigen/Dense>
 #include <filesystem>
@@ -10,6 +9,7 @@
 #include "citymatch/citygml/texture_mapping.h"
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
+#include "citymatch/core/test_util.h"
 #include "citymatch/datasets/tum_facade.h"
 #include "citymatch/geometry/polygon.h"
 #include "citymatch/image/image.h"
@@ -20,14 +20,6 @@ namespace {
 namespace fs = std::filesystem;
 
 const std::string kTum = std::string(CITYMATCH_SHARED_DIR) + "/data/tum_facade";
-
-std::string TempDir(const std::string& name) {
-  const fs::path dir =
-      fs::temp_directory_path() / ("citymatch_synth_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir.string();
-}
 
 // Texture pixel seen at camera pixel q under the GT pose: the ray through q
 // intersected with the face's plane. The plane origin is subtracted before
@@ -149,7 +141,7 @@ TumPair OfflinePair() {
 }
 
 TEST(SynthFromPairs, RendersTexturesExactlyUnderTheGtPose) {
-  const std::string out = TempDir("exact");
+  const std::string out = FreshTempDir("synth", "exact");
   SynthFromPairsOptions o;
   o.pairs_file = kTum + "/pairs.txt";
   o.out_dir = out;
@@ -184,7 +176,7 @@ TEST(SynthFromPairs, RendersTexturesExactlyUnderTheGtPose) {
 }
 
 TEST(SynthFromPairs, DefaultOutputIsJpegCloseToTexture) {
-  const std::string out = TempDir("jpeg");
+  const std::string out = FreshTempDir("synth", "jpeg");
   SynthFromPairsOptions o;
   o.pairs_file = kTum + "/pairs_offline.txt";
   o.out_dir = out;
@@ -209,7 +201,7 @@ TEST(SynthFromPairs, DefaultOutputIsJpegCloseToTexture) {
 // given pairs lines.
 std::string MakeInput(const std::string& name, const std::vector<TumPair>& pairs,
                       bool with_coords = true, bool with_texture = true) {
-  const std::string dir = TempDir(name);
+  const std::string dir = FreshTempDir("synth", name);
   const std::string facade = pairs.at(0).facade_path;
   if (with_texture) {
     WriteFileAtomic(JoinPath(dir, facade), ReadFile(JoinPath(kTum, facade)));
@@ -235,7 +227,7 @@ TEST(SynthFromPairs, SkipsFacadesBehindOrTooSmall) {
   const std::string pairs = MakeInput("skip", {behind, far, good});
   SynthFromPairsOptions o;
   o.pairs_file = pairs;
-  o.out_dir = TempDir("skip_out");
+  o.out_dir = FreshTempDir("synth", "skip_out");
   const SynthReport report = SynthesizeFromPairs(o);
   EXPECT_EQ(report.written, 1);
   EXPECT_EQ(report.skipped_other, 1);
@@ -256,14 +248,14 @@ TEST(SynthFromPairs, SameSeedSameBytesOtherSeedDiffers) {
   o.pairs_file = kTum + "/pairs_offline.txt";
   o.max_pairs = 2;
   o.seed = 5;
-  o.out_dir = TempDir("seed_a");
+  o.out_dir = FreshTempDir("synth", "seed_a");
   SynthesizeFromPairs(o);
   const auto a = ReadTree(o.out_dir);
-  o.out_dir = TempDir("seed_b");
+  o.out_dir = FreshTempDir("synth", "seed_b");
   SynthesizeFromPairs(o);
   const auto b = ReadTree(o.out_dir);
   o.seed = 6;
-  o.out_dir = TempDir("seed_c");
+  o.out_dir = FreshTempDir("synth", "seed_c");
   SynthesizeFromPairs(o);
   const auto c = ReadTree(o.out_dir);
   EXPECT_EQ(a.size(), 5u);  // 2 camera images, 1 texture, pairs.txt, texture_coords.json
@@ -284,7 +276,7 @@ TEST(SynthFromPairs, ScalesLargeCamerasByPowersOfTwo) {
   const std::string pairs = MakeInput("uav", {uav});
   SynthFromPairsOptions o;
   o.pairs_file = pairs;
-  o.out_dir = TempDir("uav_out");
+  o.out_dir = FreshTempDir("synth", "uav_out");
   o.min_coverage = 0;
   ASSERT_EQ(SynthesizeFromPairs(o).written, 1);
   const TumDataset ds = LoadTumDataset(o.out_dir);
@@ -297,7 +289,7 @@ TEST(SynthFromPairs, ScalesLargeCamerasByPowersOfTwo) {
 
 TEST(SynthFromPairs, BadInputNamesTheFile) {
   SynthFromPairsOptions o;
-  o.out_dir = TempDir("bad_out");
+  o.out_dir = FreshTempDir("synth", "bad_out");
   o.pairs_file = "/nonexistent/citymatch/pairs.txt";
   try {
     SynthesizeFromPairs(o);
@@ -327,7 +319,7 @@ TEST(SynthFromPairs, BadInputNamesTheFile) {
 
 TEST(SynthProcedural, StreetSceneLoadsAndEveryPairSeesItsFacade) {
   SynthProceduralOptions o;
-  o.out_dir = TempDir("procedural");
+  o.out_dir = FreshTempDir("synth", "procedural");
   o.seed = 3;
   o.photometric = false;
   const SynthReport report = SynthesizeProcedural(o);
@@ -357,14 +349,14 @@ TEST(SynthProcedural, Deterministic) {
   SynthProceduralOptions o;
   o.num_cameras = 3;
   o.num_buildings = 2;
-  o.out_dir = TempDir("proc_a");
+  o.out_dir = FreshTempDir("synth", "proc_a");
   SynthesizeProcedural(o);
   const auto a = ReadTree(o.out_dir);
-  o.out_dir = TempDir("proc_b");
+  o.out_dir = FreshTempDir("synth", "proc_b");
   SynthesizeProcedural(o);
   EXPECT_TRUE(a == ReadTree(o.out_dir));
   o.seed = 1;
-  o.out_dir = TempDir("proc_c");
+  o.out_dir = FreshTempDir("synth", "proc_c");
   SynthesizeProcedural(o);
   EXPECT_FALSE(a == ReadTree(o.out_dir));
 }

@@ -1,7 +1,6 @@
 #include "citymatch/datasets/tum_facade.h"
 
 #include <gtest/gtest.h>
-#include <unistd.h>
 
 #include <cmath>
 #include <filesystem>
@@ -10,6 +9,7 @@
 #include "citymatch/citygml/texture_coords_io.h"
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
+#include "citymatch/core/test_util.h"
 #include "citymatch/geometry/polygon.h"
 
 namespace citymatch {
@@ -20,32 +20,6 @@ namespace fs = std::filesystem;
 const std::string kTumRoot = std::string(CITYMATCH_SHARED_DIR) + "/data/tum_facade";
 
 std::string TumFile(const std::string& name) { return JoinPath(kTumRoot, name); }
-
-// A fresh folder per test, removed afterwards.
-class TempDir {
- public:
-  TempDir() {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    path_ = (fs::temp_directory_path() / ("citymatch_" + std::string(info->test_suite_name()) +
-                                          "_" + info->name() + "_" + std::to_string(::getpid())))
-                .string();
-    fs::remove_all(path_);
-    fs::create_directories(path_);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path_, ec);
-  }
-  std::string Write(const std::string& name, const std::string& contents) const {
-    const std::string p = JoinPath(path_, name);
-    WriteFileAtomic(p, contents);
-    return p;
-  }
-  const std::string& path() const { return path_; }
-
- private:
-  std::string path_;
-};
 
 // Asserts that `fn` throws Error whose message contains every piece.
 template <typename Fn>
@@ -234,7 +208,7 @@ TEST(TumFacadeReal, LoadOfflineSucceedsAndFullPairsNeedTheCarImages) {
 // ------------------------------------------------------------- round trips
 
 TEST(TumFacadeFormat, PairsRoundTripBitExact) {
-  TempDir dir;
+  ScopedTempDir dir;
   std::vector<TumPair> pairs = ReadTumPairs(TumFile("pairs_uav.txt"));
   // Add a pose at full double precision that 6 decimals could not hold.
   TumPair extra = pairs.front();
@@ -258,7 +232,7 @@ TEST(TumFacadeFormat, PairsRoundTripBitExact) {
 }
 
 TEST(TumFacadeFormat, TextureCoordsRoundTripBitExact) {
-  TempDir dir;
+  ScopedTempDir dir;
   auto faces = ReadTextureCoords(TumFile("texture_coords.json"));
   TexturedFace& f = faces.begin()->second;
   f.xyz[1].x() += 1.0 / 3.0;  // a value 3 decimals cannot hold
@@ -275,7 +249,7 @@ TEST(TumFacadeFormat, TextureCoordsRoundTripBitExact) {
 // ---------------------------------------------------------- parser errors
 
 TEST(TumPairsErrors, CountsLinesAcrossCrlfAndEmptyLines) {
-  TempDir dir;
+  ScopedTempDir dir;
   const std::string file = dir.Write(
       "pairs.txt", std::string(kGoodLine) + "\r\n\r\n" + kGoodLine + "\r\n" + kGoodLine + "\n");
   const std::vector<TumPair> pairs = ReadTumPairs(file);
@@ -289,7 +263,7 @@ TEST(TumPairsErrors, CountsLinesAcrossCrlfAndEmptyLines) {
 }
 
 TEST(TumPairsErrors, WrongFieldCount) {
-  TempDir dir;
+  ScopedTempDir dir;
   std::string short_line = kGoodLine;
   short_line = short_line.substr(0, short_line.rfind(' '));
   const std::string file = dir.Write(
@@ -299,7 +273,7 @@ TEST(TumPairsErrors, WrongFieldCount) {
 }
 
 TEST(TumPairsErrors, NonFiniteAndGarbageNumbers) {
-  TempDir dir;
+  ScopedTempDir dir;
   const std::string nan_file =
       dir.Write("nan.txt", std::string(kGoodLine) + "\n" + LineWithField(7, "nan") + "\n");
   ExpectErrorContaining([&] { ReadTumPairs(nan_file); },
@@ -312,7 +286,7 @@ TEST(TumPairsErrors, NonFiniteAndGarbageNumbers) {
 }
 
 TEST(TumPairsErrors, RotationDefect) {
-  TempDir dir;
+  ScopedTempDir dir;
   // R[0] = 1.032: R^T R deviates by 0.065, the determinant by 0.032.
   const std::string file = dir.Write("pairs.txt", "\n" + LineWithField(12, "1.032") + "\n");
   ExpectErrorContaining([&] { ReadTumPairs(file); },
@@ -323,7 +297,7 @@ TEST(TumPairsErrors, RotationDefect) {
 }
 
 TEST(TumPairsErrors, IntrinsicMatrix) {
-  TempDir dir;
+  ScopedTempDir dir;
   const std::string lower = dir.Write("lower.txt", LineWithField(6, "3") + "\n");  // K[3]
   ExpectErrorContaining([&] { ReadTumPairs(lower); },
                         {lower + ":1:", "K is not an intrinsic matrix", "upper triangular"});
@@ -356,7 +330,7 @@ const char kSquareXyz[] =
     "690000 5336000 500 690010 5336000 500 690010 5336000 510 690000 5336000 510";
 
 TEST(TextureCoordsErrors, GoodFileParses) {
-  TempDir dir;
+  ScopedTempDir dir;
   const auto faces =
       ReadTextureCoords(dir.Write("tc.json", JsonWithSecond("0 0 1 0 1 1 0 1", kSquareXyz)));
   ASSERT_EQ(faces.size(), 2u);
@@ -366,7 +340,7 @@ TEST(TextureCoordsErrors, GoodFileParses) {
 }
 
 TEST(TextureCoordsErrors, MalformedJsonNamesLine) {
-  TempDir dir;
+  ScopedTempDir dir;
   const std::string file =
       dir.Write("tc.json", std::string("{\n") + kGoodEntry + "\n  \"missing_comma.jpg\": {}\n}\n");
   ExpectErrorContaining([&] { ReadTextureCoords(file); }, {file + ":6:", "malformed JSON", "byte"});
@@ -376,7 +350,7 @@ TEST(TextureCoordsErrors, MalformedJsonNamesLine) {
 }
 
 TEST(TextureCoordsErrors, MissingOrWrongKeys) {
-  TempDir dir;
+  ScopedTempDir dir;
   const std::string no_xyz =
       dir.Write("a.json", std::string("{\n") + kGoodEntry +
                               ",\n  \"bad.jpg\": {\"st\": \"0 0 1 0 1 1\"}\n}\n");
@@ -390,7 +364,7 @@ TEST(TextureCoordsErrors, MissingOrWrongKeys) {
 }
 
 TEST(TextureCoordsErrors, BadNumbersAndCounts) {
-  TempDir dir;
+  ScopedTempDir dir;
   struct Case {
     std::string st, xyz, expect;
   };
@@ -420,7 +394,7 @@ TEST(TextureCoordsErrors, BadNumbersAndCounts) {
 
 // A small dataset in the seed layout written from the real files.
 struct MiniDataset {
-  TempDir dir;
+  ScopedTempDir dir;
   std::string line;
   MiniDataset() {
     fs::create_directories(dir.path() + "/facade");

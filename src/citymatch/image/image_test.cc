@@ -8,15 +8,10 @@
 
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
+#include "citymatch/core/test_util.h"
 
 namespace citymatch {
 namespace {
-
-std::string TempDir() {
-  const std::string dir = "/tmp/citymatch_image_test_" + std::to_string(::getpid());
-  CreateDirectories(dir);
-  return dir;
-}
 
 std::string ErrorMessage(const std::function<void()>& f) {
   try {
@@ -282,13 +277,14 @@ TEST(BlackWhiteMask, BorderBandIsGrownAndSpecklesIgnored) {
 }
 
 TEST(ImageIo, WriteAndLoadKeepRgbOrder) {
-  const std::string path = JoinPath(TempDir(), "rgb.png");
+  const ScopedTempDir dir;
+  const std::string path = JoinPath(dir.path(), "rgb.png");
   cv::Mat rgb(4, 5, CV_8UC3, cv::Scalar(10, 20, 30));
   WriteImageRGB(path, rgb);
   const cv::Mat back = LoadImageRGB(path);
   ASSERT_EQ(back.type(), CV_8UC3);
   EXPECT_EQ(back.at<cv::Vec3b>(2, 3), cv::Vec3b(10, 20, 30));
-  EXPECT_NE(ErrorMessage([&] { WriteImageRGB(JoinPath(TempDir(), "noext"), rgb); }), "");
+  EXPECT_NE(ErrorMessage([&] { WriteImageRGB(JoinPath(dir.path(), "noext"), rgb); }), "");
 }
 
 TEST(ImageIo, LoadsRealHpatchesPpm) {
@@ -299,7 +295,8 @@ TEST(ImageIo, LoadsRealHpatchesPpm) {
 }
 
 TEST(ImageIo, ErrorsNameTheFile) {
-  const std::string dir = TempDir();
+  const ScopedTempDir temp;
+  const std::string dir = temp.path();
   const std::string missing = JoinPath(dir, "does_not_exist.png");
   EXPECT_NE(ErrorMessage([&] { LoadImageRGB(missing); }).find(missing), std::string::npos);
   const std::string corrupt = JoinPath(dir, "corrupt.png");

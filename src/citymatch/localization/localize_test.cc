@@ -1,14 +1,13 @@
 #include "citymatch/localization/localize.h"
 
 #include <gtest/gtest.h>
-#include <unistd.h>
 
-#include <filesystem>
 #include <random>
 #include <set>
 
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
+#include "citymatch/core/test_util.h"
 #include "citymatch/core/timer.h"
 #include "citymatch/datasets/synthetic.h"
 #include "citymatch/datasets/tum_facade.h"
@@ -17,17 +16,7 @@
 namespace citymatch {
 namespace {
 
-namespace fs = std::filesystem;
-
 const std::string kTum = std::string(CITYMATCH_SHARED_DIR) + "/data/tum_facade";
-
-std::string TempDir(const std::string& name) {
-  const fs::path dir =
-      fs::temp_directory_path() / ("citymatch_localize_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir.string();
-}
 
 void WriteCameraJson(const std::string& path, const Camera& c) {
   nlohmann::json j = {{"fx", c.K(0, 0)}, {"fy", c.K(1, 1)},  {"cx", c.K(0, 2)},
@@ -40,7 +29,7 @@ class LocalizeProcedural : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     SynthProceduralOptions o;
-    o.out_dir = TempDir("procedural");
+    o.out_dir = FreshTempDir("localize", "procedural");
     o.num_cameras = 10;
     o.max_pairs = 0;
     SynthesizeProcedural(o);
@@ -270,7 +259,7 @@ TEST(LocalizeTum, CarImageGivesPoseOrReason) {
   const std::vector<TumPair> pairs = ReadTumPairs(pairs_file);
   ASSERT_FALSE(pairs.empty());
   const TumPair& p = pairs.front();
-  const std::string dir = TempDir("tum");
+  const std::string dir = FreshTempDir("localize", "tum");
   Camera cam;
   cam.K << 2382.566, 0, 1228.631, 0, 2380.202, 1041.748, 0, 0, 1;
   cam.width = 2464;

@@ -1,30 +1,19 @@
 #include "citymatch/localization/pair_selection.h"
 
 #include <gtest/gtest.h>
-#include <unistd.h>
 
-#include <filesystem>
 #include <set>
 
 #include "citymatch/citygml/texture_coords_io.h"
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
+#include "citymatch/core/test_util.h"
 #include "citymatch/datasets/synthetic.h"
 #include "citymatch/datasets/tum_facade.h"
 #include "citymatch/geometry/polygon.h"
 
 namespace citymatch {
 namespace {
-
-namespace fs = std::filesystem;
-
-std::string TempDir(const std::string& name) {
-  const fs::path dir =
-      fs::temp_directory_path() / ("citymatch_pairs_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir.string();
-}
 
 // A camera at the origin looking north (+y), principal point at the image
 // centre, so frontal closed-form cases are exact.
@@ -97,7 +86,7 @@ TEST(FacadeVisibility, OcclusionByNearerWall) {
 }
 
 TEST(PairSelection, DistanceAndAngleFilters) {
-  const std::string dir = TempDir("filters");
+  const std::string dir = FreshTempDir("pairs", "filters");
   std::map<std::string, TexturedFace> faces;
   auto add = [&](const std::string& name, const std::vector<Eigen::Vector3d>& ring) {
     TexturedFace f;
@@ -169,7 +158,7 @@ TEST(PairSelection, DistanceAndAngleFilters) {
 }
 
 TEST(PairSelection, CameraListErrorsNameTheLine) {
-  const std::string dir = TempDir("badcams");
+  const std::string dir = FreshTempDir("pairs", "badcams");
   const std::string f = JoinPath(dir, "cams.txt");
   WriteFileAtomic(f, "img.jpg 1 0 0 0 1 0 0 0 1\n");
   try {
@@ -185,7 +174,7 @@ TEST(PairSelection, CameraListErrorsNameTheLine) {
 // cameras alone.
 TEST(PairSelection, ReproducesProceduralPairs) {
   SynthProceduralOptions so;
-  so.out_dir = TempDir("procedural");
+  so.out_dir = FreshTempDir("pairs", "procedural");
   so.photometric = false;
   so.max_pairs = 0;  // no truncation, so pairs.txt is the full visibility
   SynthesizeProcedural(so);

@@ -1,12 +1,12 @@
 #include "citymatch/viz/error_curves.h"
 
 #include <gtest/gtest.h>
-#include <unistd.h>
 
 #include <opencv2/imgcodecs.hpp>
 
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
+#include "citymatch/core/test_util.h"
 #include "citymatch/viz/plot.h"
 
 namespace citymatch {
@@ -24,8 +24,8 @@ std::string MakeRun(const std::string& root, const std::string& name, const json
 }
 
 TEST(ErrorCurves, ComparePlotWritesPngAndIsDeterministic) {
-  char tmpl[] = "/tmp/citymatch_curves_XXXXXX";
-  const std::string root = mkdtemp(tmpl);
+  const ScopedTempDir temp;
+  const std::string root = temp.path();
   const json s1 = {{"method", "a"}, {"auc_R@1deg", 0.1}};
   const json s2 = {{"method", "b"}, {"auc_R@1deg", 0.2}};
   const std::string a =
