@@ -9,8 +9,12 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "citymatch/citygml/crs.h"
+#include "citymatch/citygml/reader_util.h"
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
+#include "citymatch/core/format.h"
+#include "citymatch/core/log.h"
 #include "citymatch/geometry/polygon.h"
 
 namespace citymatch {
@@ -28,8 +32,6 @@ std::string SurfaceTypeName(SurfaceType type) {
   }
 }
 
-// Texture URIs are relative to the model file's folder; file:// URLs and
-// percent escapes (%20) occur in exports, backslashes in Windows ones.
 std::string ResolveTexturePath(const std::string& model_file, const std::string& uri) {
   std::string p = uri;
   if (p.rfind("file://", 0) == 0) p = p.substr(7);
@@ -45,6 +47,20 @@ std::string ResolveTexturePath(const std::string& model_file, const std::string&
   }
   if (IsAbsolutePath(decoded)) return decoded;
   return JoinPath(DirName(model_file), decoded);
+}
+
+void AddModelWarning(CityModel* model, const std::string& warning) {
+  model->warnings.push_back(warning);
+  LogWarning(warning);
+}
+
+void ResolveModelCrs(const std::string& path, const std::string& srs_key, CityModel* model) {
+  model->crs = NormalizeCrsName(model->srs_name);
+  if (model->crs.empty()) {
+    AddModelWarning(model, path + ": no " + srs_key + "; coordinates are used as they are");
+  } else if (!IsKnownCrs(model->crs)) {
+    AddModelWarning(model, path + ": CRS '" + model->srs_name + "' is not known to PROJ");
+  }
 }
 
 CityModel ReadCityModel(const std::string& path) {
@@ -68,11 +84,7 @@ CityModel ReadCityModel(const std::string& path) {
 
 namespace {
 
-std::string Num(double v) {
-  char buf[40];
-  std::snprintf(buf, sizeof(buf), "%.17g", v);
-  return buf;
-}
+std::string Num(double v) { return FormatRoundTrip(v); }
 
 std::string XmlEscape(const std::string& s) {
   std::string o;
@@ -137,16 +149,10 @@ std::string SrsUrl(const std::string& crs) {
 
 }  // namespace
 
-void WriteCityGml(const CityModel& model, const std::string& path) {
-  std::ostringstream o;
-  o << "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"
-    << "<core:CityModel xmlns:core=\"http://www.opengis.net/citygml/2.0\" "
-       "xmlns:bldg=\"http://www.opengis.net/citygml/building/2.0\" "
-       "xmlns:app=\"http://www.opengis.net/citygml/appearance/2.0\" "
-       "xmlns:gml=\"http://www.opengis.net/gml\" "
-       "xmlns:xlink=\"http://www.w3.org/1999/xlink\">\n";
-  const std::string srs = model.srs_name.empty() ? model.crs : model.srs_name;
-  // Envelope of all vertices: libcitygml reads the model's srsName from it.
+namespace {
+
+// Envelope of all vertices: libcitygml reads the model's srsName from it.
+void AppendEnvelope(const CityModel& model, const std::string& srs, std::ostringstream& o) {
   Eigen::Vector3d lo = Eigen::Vector3d::Constant(INFINITY), hi = -lo;
   for (const Surface& s : model.surfaces) {
     for (const auto& ring : s.rings) {
@@ -156,45 +162,64 @@ void WriteCityGml(const CityModel& model, const std::string& path) {
       }
     }
   }
-  if (!model.surfaces.empty()) {
-    o << "<gml:boundedBy><gml:Envelope" << (srs.empty() ? "" : " srsName=\"" + XmlEscape(srs) + "\"")
-      << " srsDimension=\"3\"><gml:lowerCorner>" << Num(lo.x()) << " " << Num(lo.y()) << " "
-      << Num(lo.z()) << "</gml:lowerCorner><gml:upperCorner>" << Num(hi.x()) << " "
-      << Num(hi.y()) << " " << Num(hi.z()) << "</gml:upperCorner></gml:Envelope></gml:boundedBy>\n";
-  }
-  // Buildings in first-appearance order; surfaces grouped by thematic id.
+  if (model.surfaces.empty()) return;
+  o << "<gml:boundedBy><gml:Envelope" << (srs.empty() ? "" : " srsName=\"" + XmlEscape(srs) + "\"")
+    << " srsDimension=\"3\"><gml:lowerCorner>" << Num(lo.x()) << " " << Num(lo.y()) << " "
+    << Num(lo.z()) << "</gml:lowerCorner><gml:upperCorner>" << Num(hi.x()) << " " << Num(hi.y())
+    << " " << Num(hi.z()) << "</gml:upperCorner></gml:Envelope></gml:boundedBy>\n";
+}
+
+// Building ids in first-appearance order, and each building's surfaces.
+std::vector<std::string> GroupByBuilding(
+    const CityModel& model, std::map<std::string, std::vector<const Surface*>>* by_building) {
   std::vector<std::string> buildings;
-  std::map<std::string, std::vector<const Surface*>> by_building;
   for (const Surface& s : model.surfaces) {
-    if (!by_building.count(s.building_id)) buildings.push_back(s.building_id);
-    by_building[s.building_id].push_back(&s);
+    if (!by_building->count(s.building_id)) buildings.push_back(s.building_id);
+    (*by_building)[s.building_id].push_back(&s);
   }
-  for (const std::string& b : buildings) {
-    o << "<core:cityObjectMember>\n<bldg:Building gml:id=\"" << XmlEscape(b) << "\">\n";
-    for (const Surface* s : by_building[b]) {
-      const std::string elem = ThematicElement(s->type);
-      const std::string sid = s->surface_id.empty() ? s->id + "_surface" : s->surface_id;
-      o << "<bldg:boundedBy><" << elem << " gml:id=\"" << XmlEscape(sid) << "\">"
-        << "<bldg:lod" << (s->lod >= 0 ? s->lod : 2) << "MultiSurface><gml:MultiSurface>"
-        << "<gml:surfaceMember><gml:Polygon gml:id=\"" << XmlEscape(s->id) << "\">\n";
-      for (size_t r = 0; r < s->rings.size(); ++r) {
-        const char* side = r == 0 ? "gml:exterior" : "gml:interior";
-        o << "<" << side << "><gml:LinearRing gml:id=\"" << XmlEscape(RingId(*s, r))
-          << "\"><gml:posList srsDimension=\"3\">";
-        const auto ring = ClosedRing(s->rings[r]);
-        for (size_t i = 0; i < ring.size(); ++i) {
-          o << (i ? " " : "") << Num(ring[i].x()) << " " << Num(ring[i].y()) << " "
-            << Num(ring[i].z());
-        }
-        o << "</gml:posList></gml:LinearRing></" << side << ">\n";
-      }
-      o << "</gml:Polygon></gml:surfaceMember></gml:MultiSurface></bldg:lod"
-        << (s->lod >= 0 ? s->lod : 2) << "MultiSurface></" << elem << "></bldg:boundedBy>\n";
+  return buildings;
+}
+
+// One thematic surface (bldg:boundedBy) holding the polygon.
+void AppendGmlSurface(const Surface& s, std::ostringstream& o) {
+  const std::string elem = ThematicElement(s.type);
+  const std::string sid = s.surface_id.empty() ? s.id + "_surface" : s.surface_id;
+  o << "<bldg:boundedBy><" << elem << " gml:id=\"" << XmlEscape(sid) << "\">"
+    << "<bldg:lod" << (s.lod >= 0 ? s.lod : 2) << "MultiSurface><gml:MultiSurface>"
+    << "<gml:surfaceMember><gml:Polygon gml:id=\"" << XmlEscape(s.id) << "\">\n";
+  for (size_t r = 0; r < s.rings.size(); ++r) {
+    const char* side = r == 0 ? "gml:exterior" : "gml:interior";
+    o << "<" << side << "><gml:LinearRing gml:id=\"" << XmlEscape(RingId(s, r))
+      << "\"><gml:posList srsDimension=\"3\">";
+    const auto ring = ClosedRing(s.rings[r]);
+    for (size_t i = 0; i < ring.size(); ++i) {
+      o << (i ? " " : "") << Num(ring[i].x()) << " " << Num(ring[i].y()) << " " << Num(ring[i].z());
     }
-    o << "</bldg:Building>\n</core:cityObjectMember>\n";
+    o << "</gml:posList></gml:LinearRing></" << side << ">\n";
   }
-  // One Appearance per theme, one ParameterizedTexture per image (an atlas
-  // is one texture with many targets, as producers write it).
+  o << "</gml:Polygon></gml:surfaceMember></gml:MultiSurface></bldg:lod" << (s.lod >= 0 ? s.lod : 2)
+    << "MultiSurface></" << elem << "></bldg:boundedBy>\n";
+}
+
+// The texture coordinates of one target polygon, ring by ring.
+void AppendGmlTarget(const Surface& s, const SurfaceTexture& tex, std::ostringstream& o) {
+  o << "<app:target uri=\"#" << XmlEscape(s.id) << "\"><app:TexCoordList>\n";
+  for (size_t r = 0; r < s.rings.size() && r < tex.st.size(); ++r) {
+    std::vector<Eigen::Vector2d> st = tex.st[r];
+    // Close st with the ring.
+    if (!IsClosedRing(s.rings[r]) && !st.empty()) st.push_back(st.front());
+    o << "<app:textureCoordinates ring=\"#" << XmlEscape(RingId(s, r)) << "\">";
+    for (size_t i = 0; i < st.size(); ++i) {
+      o << (i ? " " : "") << Num(st[i].x()) << " " << Num(st[i].y());
+    }
+    o << "</app:textureCoordinates>\n";
+  }
+  o << "</app:TexCoordList></app:target>\n";
+}
+
+// One Appearance per theme, one ParameterizedTexture per image (an atlas
+// is one texture with many targets, as producers write it).
+void AppendGmlAppearances(const CityModel& model, std::ostringstream& o) {
   std::map<std::string, std::map<std::string, std::vector<std::pair<const Surface*, size_t>>>>
       by_theme;
   for (const Surface& s : model.surfaces) {
@@ -208,25 +233,154 @@ void WriteCityGml(const CityModel& model, const std::string& path) {
     for (const auto& [uri, targets] : images) {
       o << "<app:surfaceDataMember><app:ParameterizedTexture><app:imageURI>" << XmlEscape(uri)
         << "</app:imageURI>\n";
-      for (const auto& [s, t] : targets) {
-        o << "<app:target uri=\"#" << XmlEscape(s->id) << "\"><app:TexCoordList>\n";
-        const SurfaceTexture& tex = s->textures[t];
-        for (size_t r = 0; r < s->rings.size() && r < tex.st.size(); ++r) {
-          std::vector<Eigen::Vector2d> st = tex.st[r];
-          // Close st with the ring.
-          if (!IsClosedRing(s->rings[r]) && !st.empty()) st.push_back(st.front());
-          o << "<app:textureCoordinates ring=\"#" << XmlEscape(RingId(*s, r)) << "\">";
-          for (size_t i = 0; i < st.size(); ++i) {
-            o << (i ? " " : "") << Num(st[i].x()) << " " << Num(st[i].y());
-          }
-          o << "</app:textureCoordinates>\n";
-        }
-        o << "</app:TexCoordList></app:target>\n";
-      }
+      for (const auto& [s, t] : targets) AppendGmlTarget(*s, s->textures[t], o);
       o << "</app:ParameterizedTexture></app:surfaceDataMember>\n";
     }
     o << "</app:Appearance></app:appearanceMember>\n";
   }
+}
+
+// CityJSON's shared vertex and texture-vertex lists, filled as surfaces are
+// written.
+class CityJsonLists {
+ public:
+  CityJsonLists(const std::string& path, double scale, const Eigen::Vector3d& origin)
+      : path_(path), scale_(scale), origin_(origin) {}
+
+  // Index of the quantised vertex (one entry per distinct vertex).
+  int Vertex(const Eigen::Vector3d& x) {
+    std::array<long long, 3> key;
+    for (int k = 0; k < 3; ++k) {
+      const double q = (x[k] - origin_[k]) / scale_;
+      key[k] = std::llround(q);
+      if (std::abs(q - key[k]) > 1e-6) {
+        ThrowError(path_ + ": vertex coordinate " + Num(x[k]) + " is not a multiple of the scale");
+      }
+    }
+    auto it = vertex_index_.find(key);
+    if (it != vertex_index_.end()) return it->second;
+    const int i = static_cast<int>(vertices_.size());
+    vertices_.push_back({key[0], key[1], key[2]});
+    vertex_index_[key] = i;
+    return i;
+  }
+  int Texture(const std::string& uri) {
+    auto it = texture_index_.find(uri);
+    if (it != texture_index_.end()) return it->second;
+    std::string ext = uri.substr(uri.find_last_of('.') + 1);
+    for (char& c : ext) c = static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
+    const int i = static_cast<int>(textures_.size());
+    textures_.push_back({{"type", ext == "JPEG" ? "JPG" : ext}, {"image", uri}});
+    texture_index_[uri] = i;
+    return i;
+  }
+  size_t Uv(const Eigen::Vector2d& st) {
+    uvs_.push_back({st.x(), st.y()});
+    return uvs_.size() - 1;
+  }
+  const nlohmann::json& vertices() const { return vertices_; }
+  const nlohmann::json& textures() const { return textures_; }
+  const nlohmann::json& uvs() const { return uvs_; }
+
+ private:
+  const std::string& path_;
+  const double scale_;
+  const Eigen::Vector3d origin_;
+  nlohmann::json vertices_ = nlohmann::json::array();
+  std::map<std::array<long long, 3>, int> vertex_index_;
+  nlohmann::json textures_ = nlohmann::json::array();
+  std::map<std::string, int> texture_index_;
+  nlohmann::json uvs_ = nlohmann::json::array();
+};
+
+std::vector<std::string> ThemesInOrder(const CityModel& model) {
+  std::vector<std::string> themes;
+  for (const Surface& s : model.surfaces) {
+    for (const SurfaceTexture& t : s.textures) {
+      if (std::find(themes.begin(), themes.end(), t.theme) == themes.end()) {
+        themes.push_back(t.theme);
+      }
+    }
+  }
+  return themes;
+}
+
+// The texture values of one surface for one theme: per ring [texture, uv...]
+// or [null]. Rings are written open, so the closing st is dropped too.
+nlohmann::json SurfaceTextureValues(const Surface& s, const std::string& theme,
+                                    CityJsonLists* lists) {
+  using nlohmann::json;
+  const SurfaceTexture* tex = nullptr;
+  for (const SurfaceTexture& t : s.textures) {
+    if (t.theme == theme) tex = &t;
+  }
+  json rings_tex = json::array();
+  for (size_t r = 0; r < s.rings.size(); ++r) {
+    if (tex == nullptr || r >= tex->st.size() || tex->st[r].empty()) {
+      rings_tex.push_back(json::array({nullptr}));
+      continue;
+    }
+    json rt = json::array({lists->Texture(tex->image_uri)});
+    const size_t n = IsClosedRing(s.rings[r]) ? s.rings[r].size() - 1 : s.rings[r].size();
+    for (size_t i = 0; i < n && i < tex->st[r].size(); ++i) rt.push_back(lists->Uv(tex->st[r][i]));
+    rings_tex.push_back(rt);
+  }
+  return rings_tex;
+}
+
+// One Building object: a MultiSurface with semantics and per-theme textures.
+nlohmann::json CityJsonBuilding(const std::vector<const Surface*>& surfaces,
+                                const std::vector<std::string>& themes, CityJsonLists* lists) {
+  using nlohmann::json;
+  json boundaries = json::array(), sem_surfaces = json::array(), sem_values = json::array();
+  std::map<std::string, json> tex_values;
+  for (const std::string& th : themes) tex_values[th] = json::array();
+  int lod = 2;
+  for (const Surface* s : surfaces) {
+    if (s->lod >= 0) lod = s->lod;
+    json surface = json::array();
+    for (const auto& ring : s->rings) {
+      json r = json::array();
+      const size_t n = IsClosedRing(ring) ? ring.size() - 1 : ring.size();
+      for (size_t i = 0; i < n; ++i) r.push_back(lists->Vertex(ring[i]));
+      surface.push_back(r);
+    }
+    boundaries.push_back(surface);
+    json sem = {{"type", CityJsonSemanticType(s->type)}};
+    if (!s->surface_id.empty()) sem["id"] = s->surface_id;
+    sem_values.push_back(sem_surfaces.size());
+    sem_surfaces.push_back(sem);
+    for (const std::string& th : themes) {
+      tex_values[th].push_back(SurfaceTextureValues(*s, th, lists));
+    }
+  }
+  json geom = {{"type", "MultiSurface"},
+               {"lod", std::to_string(lod)},
+               {"boundaries", boundaries},
+               {"semantics", {{"surfaces", sem_surfaces}, {"values", sem_values}}}};
+  for (const std::string& th : themes) geom["texture"][th]["values"] = tex_values[th];
+  return {{"type", "Building"}, {"geometry", json::array({geom})}};
+}
+
+}  // namespace
+
+void WriteCityGml(const CityModel& model, const std::string& path) {
+  std::ostringstream o;
+  o << "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"
+    << "<core:CityModel xmlns:core=\"http://www.opengis.net/citygml/2.0\" "
+       "xmlns:bldg=\"http://www.opengis.net/citygml/building/2.0\" "
+       "xmlns:app=\"http://www.opengis.net/citygml/appearance/2.0\" "
+       "xmlns:gml=\"http://www.opengis.net/gml\" "
+       "xmlns:xlink=\"http://www.w3.org/1999/xlink\">\n";
+  AppendEnvelope(model, model.srs_name.empty() ? model.crs : model.srs_name, o);
+  // Buildings in first-appearance order; surfaces grouped by thematic id.
+  std::map<std::string, std::vector<const Surface*>> by_building;
+  for (const std::string& b : GroupByBuilding(model, &by_building)) {
+    o << "<core:cityObjectMember>\n<bldg:Building gml:id=\"" << XmlEscape(b) << "\">\n";
+    for (const Surface* s : by_building[b]) AppendGmlSurface(*s, o);
+    o << "</bldg:Building>\n</core:cityObjectMember>\n";
+  }
+  AppendGmlAppearances(model, o);
   o << "</core:CityModel>\n";
   WriteFileAtomic(path, o.str());
 }
@@ -240,106 +394,18 @@ void WriteCityJson(const CityModel& model, const std::string& path, double scale
   doc["transform"] = {{"scale", {scale, scale, scale}},
                       {"translate", {origin.x(), origin.y(), origin.z()}}};
   if (!model.crs.empty()) doc["metadata"]["referenceSystem"] = SrsUrl(model.crs);
-  json vertices = json::array();
-  std::map<std::array<long long, 3>, int> vertex_index;
-  auto vertex = [&](const Eigen::Vector3d& x) {
-    std::array<long long, 3> key;
-    for (int k = 0; k < 3; ++k) {
-      const double q = (x[k] - origin[k]) / scale;
-      key[k] = std::llround(q);
-      if (std::abs(q - key[k]) > 1e-6) {
-        ThrowError(path + ": vertex coordinate " + Num(x[k]) + " is not a multiple of the scale");
-      }
-    }
-    auto it = vertex_index.find(key);
-    if (it != vertex_index.end()) return it->second;
-    const int i = static_cast<int>(vertices.size());
-    vertices.push_back({key[0], key[1], key[2]});
-    vertex_index[key] = i;
-    return i;
-  };
-  json textures = json::array();
-  std::map<std::string, int> texture_index;
-  json uvs = json::array();
-  auto texture = [&](const std::string& uri) {
-    auto it = texture_index.find(uri);
-    if (it != texture_index.end()) return it->second;
-    std::string ext = uri.substr(uri.find_last_of('.') + 1);
-    for (char& c : ext) c = static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
-    const int i = static_cast<int>(textures.size());
-    textures.push_back({{"type", ext == "JPEG" ? "JPG" : ext}, {"image", uri}});
-    texture_index[uri] = i;
-    return i;
-  };
-  std::vector<std::string> themes;
-  for (const Surface& s : model.surfaces) {
-    for (const SurfaceTexture& t : s.textures) {
-      if (std::find(themes.begin(), themes.end(), t.theme) == themes.end()) {
-        themes.push_back(t.theme);
-      }
-    }
-  }
+  CityJsonLists lists(path, scale, origin);
+  const std::vector<std::string> themes = ThemesInOrder(model);
   json objects = json::object();
-  std::vector<std::string> order;
   std::map<std::string, std::vector<const Surface*>> by_building;
-  for (const Surface& s : model.surfaces) {
-    if (!by_building.count(s.building_id)) order.push_back(s.building_id);
-    by_building[s.building_id].push_back(&s);
-  }
-  for (const std::string& b : order) {
-    json boundaries = json::array(), sem_surfaces = json::array(), sem_values = json::array();
-    std::map<std::string, json> tex_values;
-    for (const std::string& th : themes) tex_values[th] = json::array();
-    int lod = 2;
-    for (const Surface* s : by_building[b]) {
-      if (s->lod >= 0) lod = s->lod;
-      json surface = json::array();
-      for (const auto& ring : s->rings) {
-        json r = json::array();
-        const size_t n = IsClosedRing(ring) ? ring.size() - 1 : ring.size();
-        for (size_t i = 0; i < n; ++i) r.push_back(vertex(ring[i]));
-        surface.push_back(r);
-      }
-      boundaries.push_back(surface);
-      json sem = {{"type", CityJsonSemanticType(s->type)}};
-      if (!s->surface_id.empty()) sem["id"] = s->surface_id;
-      sem_values.push_back(sem_surfaces.size());
-      sem_surfaces.push_back(sem);
-      for (const std::string& th : themes) {
-        const SurfaceTexture* tex = nullptr;
-        for (const SurfaceTexture& t : s->textures) {
-          if (t.theme == th) tex = &t;
-        }
-        json rings_tex = json::array();
-        for (size_t r = 0; r < s->rings.size(); ++r) {
-          if (tex == nullptr || r >= tex->st.size() || tex->st[r].empty()) {
-            rings_tex.push_back(json::array({nullptr}));
-            continue;
-          }
-          json rt = json::array({texture(tex->image_uri)});
-          const size_t n =
-              IsClosedRing(s->rings[r]) ? s->rings[r].size() - 1 : s->rings[r].size();
-          for (size_t i = 0; i < n && i < tex->st[r].size(); ++i) {
-            rt.push_back(uvs.size());
-            uvs.push_back({tex->st[r][i].x(), tex->st[r][i].y()});
-          }
-          rings_tex.push_back(rt);
-        }
-        tex_values[th].push_back(rings_tex);
-      }
-    }
-    json geom = {{"type", "MultiSurface"},
-                 {"lod", std::to_string(lod)},
-                 {"boundaries", boundaries},
-                 {"semantics", {{"surfaces", sem_surfaces}, {"values", sem_values}}}};
-    for (const std::string& th : themes) geom["texture"][th]["values"] = tex_values[th];
-    objects[b] = {{"type", "Building"}, {"geometry", json::array({geom})}};
+  for (const std::string& b : GroupByBuilding(model, &by_building)) {
+    objects[b] = CityJsonBuilding(by_building[b], themes, &lists);
   }
   doc["CityObjects"] = objects;
-  doc["vertices"] = vertices;
-  if (!textures.empty()) {
-    doc["appearance"]["textures"] = textures;
-    doc["appearance"]["vertices-texture"] = uvs;
+  doc["vertices"] = lists.vertices();
+  if (!lists.textures().empty()) {
+    doc["appearance"]["textures"] = lists.textures();
+    doc["appearance"]["vertices-texture"] = lists.uvs();
   }
   WriteFileAtomic(path, doc.dump() + "\n");
 }

@@ -27,14 +27,12 @@
 #include <sstream>
 
 #include "citymatch/citygml/city_model.h"
-#include "citymatch/citygml/crs.h"
+#include "citymatch/citygml/reader_util.h"
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
 #include "citymatch/core/log.h"
 
 namespace citymatch {
-
-std::string ResolveTexturePath(const std::string& model_file, const std::string& uri);
 
 namespace {
 
@@ -97,8 +95,8 @@ std::map<std::string, int> UndeclaredPrefixes(const std::string& text) {
   }
   std::map<std::string, int> out;
   static const std::regex kUse(R"(<\/?([A-Za-z_][\w.\-]*):[A-Za-z_])");
-  for (auto it = std::sregex_iterator(text.begin(), text.end(), kUse);
-       it != std::sregex_iterator(); ++it) {
+  for (auto it = std::sregex_iterator(text.begin(), text.end(), kUse); it != std::sregex_iterator();
+       ++it) {
     const std::string p = (*it)[1].str();
     if (!declared.count(p) && !out.count(p)) out[p] = LineOf(text, it->position());
   }
@@ -110,17 +108,14 @@ struct Walker {
   std::map<std::string, size_t> index_by_polygon;  // polygon id -> model->surfaces index
   std::set<std::string> themes;
 
-  void AddWarning(const std::string& w) {
-    model->warnings.push_back(w);
-    LogWarning(w);
-  }
+  void AddWarning(const std::string& w) { AddModelWarning(model, w); }
 
   void AddPolygon(const citygml::Polygon& poly, const std::string& building_id,
                   const std::string& surface_id, SurfaceType type, bool thematic, int lod,
                   int counter) {
     std::string id = poly.getId();
-    if (id.empty()) id = (surface_id.empty() ? building_id : surface_id) + "_" +
-                         std::to_string(counter);
+    if (id.empty())
+      id = (surface_id.empty() ? building_id : surface_id) + "_" + std::to_string(counter);
     auto found = index_by_polygon.find(id);
     if (found != index_by_polygon.end()) {
       // A polygon referenced again (xlink from a solid): keep one copy, with
@@ -201,7 +196,8 @@ struct Walker {
 
   // Thematic surfaces first, so a polygon that a solid references again keeps
   // the type of its WallSurface.
-  void AddObject(const citygml::CityObject& obj, const std::string& building_id, bool thematic_pass) {
+  void AddObject(const citygml::CityObject& obj, const std::string& building_id,
+                 bool thematic_pass) {
     const bool thematic = IsThematicSurface(obj.getType());
     if (thematic == thematic_pass) {
       int counter = 0;
@@ -218,31 +214,28 @@ struct Walker {
 
 }  // namespace
 
-CityModel ReadCityGml(const std::string& path) {
-  if (!FileExists(path)) ThrowError(path + ": CityGML file not found");
-  const std::string text = ReadFile(path);
-  CityModel model;
-  model.file = path;
-  model.format = "CityGML";
-  for (const auto& [prefix, line] : UndeclaredPrefixes(text)) {
-    const std::string w = FormatLocation(path, line,
-                                         "undeclared XML namespace prefix '" + prefix +
-                                             "' (not conformant); accepted, since libcitygml "
-                                             "parses without namespace processing");
-    model.warnings.push_back(w);
-    LogWarning(w);
-  }
+namespace {
 
+void WarnUndeclaredPrefixes(const std::string& path, const std::string& text, CityModel* model) {
+  for (const auto& [prefix, line] : UndeclaredPrefixes(text)) {
+    AddModelWarning(model, FormatLocation(path, line,
+                                          "undeclared XML namespace prefix '" + prefix +
+                                              "' (not conformant); accepted, since libcitygml "
+                                              "parses without namespace processing"));
+  }
+}
+
+// libcitygml's model of the text, keeping the rings as parsed.
+std::shared_ptr<const citygml::CityModel> Parse(const std::string& path, const std::string& text,
+                                                const std::shared_ptr<CollectingLogger>& logger) {
   citygml::ParserParams params;
   params.tesselate = false;
   params.optimize = false;
   params.keepVertices = true;
   params.pruneEmptyObjects = false;
-  auto logger = std::make_shared<CollectingLogger>();
-  std::shared_ptr<const citygml::CityModel> city;
   try {
     std::istringstream stream(text);
-    city = citygml::load(stream, params, logger);
+    return citygml::load(stream, params, logger);
   } catch (const std::exception& e) {
     ThrowError(path + ": CityGML parser failed: " + e.what());
   } catch (...) {
@@ -250,51 +243,65 @@ CityModel ReadCityGml(const std::string& path) {
     const auto errors = logger->errors();
     ThrowError(path + ": malformed XML" + (errors.empty() ? "" : ": " + errors.front()));
   }
-  // libcitygml reports XML-level failures and also unsupported content
-  // (e.g. core:externalReference/informationSystem in TUM2TWIN files) as
-  // errors; only the former, or no model at all, make the file unusable.
+}
+
+// libcitygml reports XML-level failures and also unsupported content
+// (e.g. core:externalReference/informationSystem in TUM2TWIN files) as
+// errors; only the former, or no model at all, make the file unusable. The
+// rest become warnings.
+void CheckParserMessages(const std::string& path, const citygml::CityModel* city,
+                         const CollectingLogger& logger, CityModel* model) {
   std::vector<std::string> fatal, other;
-  for (const std::string& e : logger->errors()) {
+  for (const std::string& e : logger.errors()) {
     const bool xml = e.rfind("SAXParser Exception", 0) == 0 || e.rfind("XML Exception", 0) == 0 ||
                      e.rfind("Unexpected Exception", 0) == 0 || e.rfind("Could not", 0) == 0;
     (xml ? fatal : other).push_back(e);
   }
   if (city == nullptr || !fatal.empty()) {
-    std::string what = fatal.empty() ? (other.empty() ? "no CityModel found" : other.front())
-                                     : fatal.front();
+    std::string what =
+        fatal.empty() ? (other.empty() ? "no CityModel found" : other.front()) : fatal.front();
     ThrowError(path + ": malformed CityGML: " + what);
   }
   std::vector<std::string> messages = other;
-  for (const std::string& w : logger->warnings()) messages.push_back(w);
+  for (const std::string& w : logger.warnings()) messages.push_back(w);
   for (const std::string& w : messages) {
     // ADE and other elements libcitygml does not model are skipped by
     // design; listing each one would bury the real problems.
-    if (w.find("unknown node") != std::string::npos || w.find("Skipping element") != std::string::npos) {
+    if (w.find("unknown node") != std::string::npos ||
+        w.find("Skipping element") != std::string::npos) {
       LogDebug(path + ": " + w);
       continue;
     }
-    model.warnings.push_back(path + ": " + w);
-    LogWarning(path + ": " + w);
+    AddModelWarning(model, path + ": " + w);
   }
+}
 
-  model.srs_name = city->getSRSName();
-  if (model.srs_name.empty()) {
-    // libcitygml takes the srsName from the model's envelope only; many files
-    // put it on the geometries.
+// libcitygml takes the srsName from the model's envelope only; many files
+// put it on the geometries.
+std::string SrsName(const citygml::CityModel& city, const std::string& text) {
+  std::string srs = city.getSRSName();
+  if (srs.empty()) {
     static const std::regex kSrs(R"(srsName\s*=\s*"([^"]*)\")");
     std::smatch m;
-    if (std::regex_search(text, m, kSrs)) model.srs_name = m[1].str();
+    if (std::regex_search(text, m, kSrs)) srs = m[1].str();
   }
-  model.crs = NormalizeCrsName(model.srs_name);
-  if (model.crs.empty()) {
-    const std::string w = path + ": no srsName; coordinates are used as they are";
-    model.warnings.push_back(w);
-    LogWarning(w);
-  } else if (!IsKnownCrs(model.crs)) {
-    const std::string w = path + ": CRS '" + model.srs_name + "' is not known to PROJ";
-    model.warnings.push_back(w);
-    LogWarning(w);
-  }
+  return srs;
+}
+
+}  // namespace
+
+CityModel ReadCityGml(const std::string& path) {
+  if (!FileExists(path)) ThrowError(path + ": CityGML file not found");
+  const std::string text = ReadFile(path);
+  CityModel model;
+  model.file = path;
+  model.format = "CityGML";
+  WarnUndeclaredPrefixes(path, text, &model);
+  auto logger = std::make_shared<CollectingLogger>();
+  const std::shared_ptr<const citygml::CityModel> city = Parse(path, text, logger);
+  CheckParserMessages(path, city.get(), *logger, &model);
+  model.srs_name = SrsName(*city, text);
+  ResolveModelCrs(path, "srsName", &model);
 
   Walker walker{&model, {}, {}};
   for (const citygml::CityObject* root : city->getRootCityObjects()) {

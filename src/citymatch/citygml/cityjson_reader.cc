@@ -8,14 +8,11 @@
 #include <set>
 
 #include "citymatch/citygml/city_model.h"
-#include "citymatch/citygml/crs.h"
+#include "citymatch/citygml/reader_util.h"
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
-#include "citymatch/core/log.h"
 
 namespace citymatch {
-
-std::string ResolveTexturePath(const std::string& model_file, const std::string& uri);
 
 namespace {
 
@@ -35,17 +32,18 @@ struct Reader {
   std::vector<std::string> texture_uris;
 
   void Warn(const std::string& object, const std::string& what) {
-    const std::string w = model->file + ": object '" + object + "': " + what;
-    model->warnings.push_back(w);
-    LogWarning(w);
+    AddModelWarning(model, model->file + ": object '" + object + "': " + what);
   }
 
   // Descends `depth` array levels of boundaries (and the parallel semantics
   // and texture values) down to surfaces ([ring][vertex]).
-  void Descend(const json& boundaries, const json* semantics, const std::map<std::string, const json*>& tex,
-               int depth, const std::string& obj_id, const std::string& building_id,
-               const json& sem_surfaces, int geom_index, int lod, int* surface_counter) {
-    if (!boundaries.is_array()) ThrowError(model->file + ": object '" + obj_id + "': boundaries are not arrays");
+  void Descend(const json& boundaries, const json* semantics,
+               const std::map<std::string, const json*>& tex, int depth, const std::string& obj_id,
+               const std::string& building_id, const json& sem_surfaces, int geom_index, int lod,
+               int* surface_counter) {
+    if (!boundaries.is_array()) {
+      ThrowError(model->file + ": object '" + obj_id + "': boundaries are not arrays");
+    }
     if (depth > 0) {
       for (size_t i = 0; i < boundaries.size(); ++i) {
         const json* sem = semantics && semantics->is_array() && i < semantics->size()
@@ -64,68 +62,91 @@ struct Reader {
     s.id = obj_id + "_g" + std::to_string(geom_index) + "_s" + std::to_string((*surface_counter)++);
     s.building_id = building_id;
     s.lod = lod;
-    if (semantics && semantics->is_number_integer()) {
-      const int k = semantics->get<int>();
-      if (k >= 0 && static_cast<size_t>(k) < sem_surfaces.size()) {
-        const json& so = sem_surfaces[k];
-        s.type = SemanticType(so.value("type", ""));
-        if (so.contains("id") && so["id"].is_string()) s.surface_id = so["id"].get<std::string>();
-      } else {
-        Warn(obj_id, "surface " + s.id + ": semantic index " + std::to_string(k) + " out of range");
-      }
+    SetSemantics(semantics, sem_surfaces, obj_id, &s);
+    ReadRings(boundaries, obj_id, &s);
+    for (const auto& [theme, v] : tex) AddTexture(theme, v, obj_id, &s);
+    model->surfaces.push_back(std::move(s));
+  }
+
+  void SetSemantics(const json* semantics, const json& sem_surfaces, const std::string& obj_id,
+                    Surface* s) {
+    if (!semantics || !semantics->is_number_integer()) return;
+    const int k = semantics->get<int>();
+    if (k >= 0 && static_cast<size_t>(k) < sem_surfaces.size()) {
+      const json& so = sem_surfaces[k];
+      s->type = SemanticType(so.value("type", ""));
+      if (so.contains("id") && so["id"].is_string()) s->surface_id = so["id"].get<std::string>();
+    } else {
+      Warn(obj_id, "surface " + s->id + ": semantic index " + std::to_string(k) + " out of range");
     }
+  }
+
+  void ReadRings(const json& boundaries, const std::string& obj_id, Surface* s) {
     for (const json& ring : boundaries) {
       std::vector<Eigen::Vector3d> r;
-      if (!ring.is_array()) ThrowError(model->file + ": object '" + obj_id + "': a ring is not an array");
+      if (!ring.is_array()) {
+        ThrowError(model->file + ": object '" + obj_id + "': a ring is not an array");
+      }
       for (const json& vi : ring) {
         if (!vi.is_number_integer() || vi.get<long long>() < 0 ||
             vi.get<size_t>() >= vertices.size()) {
-          ThrowError(model->file + ": object '" + obj_id + "': surface " + s.id +
+          ThrowError(model->file + ": object '" + obj_id + "': surface " + s->id +
                      ": vertex index out of range");
         }
         r.push_back(vertices[vi.get<size_t>()]);
       }
-      s.rings.push_back(std::move(r));
+      s->rings.push_back(std::move(r));
     }
-    for (const auto& [theme, v] : tex) {
-      if (v == nullptr || !v->is_array()) continue;
-      SurfaceTexture t;
-      t.theme = theme;
-      int texture = -1;
-      bool any = false;
-      for (size_t r = 0; r < s.rings.size(); ++r) {
-        std::vector<Eigen::Vector2d> st;
-        if (r < v->size() && (*v)[r].is_array() && !(*v)[r].empty() &&
-            (*v)[r][0].is_number_integer()) {
-          const json& rt = (*v)[r];
-          const int ti = rt[0].get<int>();
-          if (ti < 0 || static_cast<size_t>(ti) >= texture_uris.size()) {
-            Warn(obj_id, "surface " + s.id + ": texture index " + std::to_string(ti) + " out of range");
-            continue;
-          }
-          if (texture >= 0 && ti != texture) {
-            Warn(obj_id, "surface " + s.id + ": rings use different textures; the first is kept");
-          }
-          if (texture < 0) texture = ti;
-          for (size_t i = 1; i < rt.size(); ++i) {
-            if (!rt[i].is_number_integer() || rt[i].get<long long>() < 0 ||
-                rt[i].get<size_t>() >= uvs.size()) {
-              Warn(obj_id, "surface " + s.id + ": texture vertex index out of range");
-              st.clear();
-              break;
-            }
-            st.push_back(uvs[rt[i].get<size_t>()]);
-          }
-          any = true;
-        }
-        t.st.push_back(std::move(st));
+  }
+
+  // The theme's texture of the surface from its per-ring values
+  // ([texture index, uv index per vertex] or [null]); none when no ring has
+  // one.
+  void AddTexture(const std::string& theme, const json* v, const std::string& obj_id, Surface* s) {
+    if (v == nullptr || !v->is_array()) return;
+    SurfaceTexture t;
+    t.theme = theme;
+    int texture = -1;
+    bool any = false;
+    for (size_t r = 0; r < s->rings.size(); ++r) {
+      std::vector<Eigen::Vector2d> st;
+      if (r < v->size() && (*v)[r].is_array() && !(*v)[r].empty() &&
+          (*v)[r][0].is_number_integer()) {
+        if (!ReadRingUvs((*v)[r], obj_id, s->id, &texture, &st)) continue;
+        any = true;
       }
-      if (!any || texture < 0) continue;
-      t.image_uri = texture_uris[texture];
-      t.image_path = ResolveTexturePath(model->file, t.image_uri);
-      s.textures.push_back(std::move(t));
+      t.st.push_back(std::move(st));
     }
-    model->surfaces.push_back(std::move(s));
+    if (!any || texture < 0) return;
+    t.image_uri = texture_uris[texture];
+    t.image_path = ResolveTexturePath(model->file, t.image_uri);
+    s->textures.push_back(std::move(t));
+  }
+
+  // One ring's [texture index, uv...]: false (ring dropped) for a texture
+  // index out of range; an out-of-range uv index empties *st.
+  bool ReadRingUvs(const json& rt, const std::string& obj_id, const std::string& surface_id,
+                   int* texture, std::vector<Eigen::Vector2d>* st) {
+    const int ti = rt[0].get<int>();
+    if (ti < 0 || static_cast<size_t>(ti) >= texture_uris.size()) {
+      Warn(obj_id,
+           "surface " + surface_id + ": texture index " + std::to_string(ti) + " out of range");
+      return false;
+    }
+    if (*texture >= 0 && ti != *texture) {
+      Warn(obj_id, "surface " + surface_id + ": rings use different textures; the first is kept");
+    }
+    if (*texture < 0) *texture = ti;
+    for (size_t i = 1; i < rt.size(); ++i) {
+      if (!rt[i].is_number_integer() || rt[i].get<long long>() < 0 ||
+          rt[i].get<size_t>() >= uvs.size()) {
+        Warn(obj_id, "surface " + surface_id + ": texture vertex index out of range");
+        st->clear();
+        break;
+      }
+      st->push_back(uvs[rt[i].get<size_t>()]);
+    }
+    return true;
   }
 };
 
@@ -138,6 +159,114 @@ int LodOf(const json& g) {
   } catch (...) {
   }
   return -1;
+}
+
+// The building is the top of the parents chain (BuildingPart -> Building).
+std::string BuildingOf(const json& objects, const std::string& id, const json& obj) {
+  std::string building = id;
+  for (int guard = 0; guard < 16; ++guard) {
+    const json& o = objects.contains(building) ? objects[building] : obj;
+    if (!o.contains("parents") || !o["parents"].is_array() || o["parents"].empty()) break;
+    building = o["parents"][0].get<std::string>();
+  }
+  return building;
+}
+
+// Array levels above the surfaces ([ring][vertex]); -1 for geometry types
+// without surfaces.
+int SurfaceDepth(const std::string& type) {
+  if (type == "MultiSurface" || type == "CompositeSurface") return 1;
+  if (type == "Solid") return 2;
+  if (type == "MultiSolid" || type == "CompositeSolid") return 3;
+  return -1;
+}
+
+// Format, CRS and the vertices (decoded with the transform).
+void ReadHeaderAndVertices(const std::string& path, const json& doc, CityModel* model,
+                           Reader* reader) {
+  if (!doc.is_object() || doc.value("type", "") != "CityJSON") {
+    ThrowError(path + ": not a CityJSON file (no \"type\": \"CityJSON\")");
+  }
+  const std::string version = doc.value("version", "");
+  if (version.empty() || !(version[0] == '1' || version[0] == '2')) {
+    ThrowError(path + ": unsupported CityJSON version '" + version + "' (1.0 to 2.0 are read)");
+  }
+  model->format = "CityJSON " + version;
+  if (doc.contains("metadata") && doc["metadata"].contains("referenceSystem")) {
+    model->srs_name = doc["metadata"]["referenceSystem"].get<std::string>();
+  }
+  ResolveModelCrs(path, "metadata.referenceSystem", model);
+  Eigen::Vector3d scale(1, 1, 1), translate(0, 0, 0);
+  if (doc.contains("transform")) {
+    for (int k = 0; k < 3; ++k) {
+      scale[k] = doc["transform"]["scale"][k].get<double>();
+      translate[k] = doc["transform"]["translate"][k].get<double>();
+    }
+  } else if (version[0] != '1' || version == "1.1") {
+    ThrowError(path + ": CityJSON " + version + " requires \"transform\"");
+  }
+  for (const json& v : doc.at("vertices")) {
+    if (!v.is_array() || v.size() != 3) ThrowError(path + ": a vertex is not [x, y, z]");
+    Eigen::Vector3d x;
+    for (int k = 0; k < 3; ++k) x[k] = v[k].get<double>() * scale[k] + translate[k];
+    reader->vertices.push_back(x);
+  }
+}
+
+void ReadAppearance(const json& doc, Reader* reader) {
+  if (!doc.contains("appearance")) return;
+  const json& app = doc["appearance"];
+  if (app.contains("textures")) {
+    for (const json& t : app["textures"]) reader->texture_uris.push_back(t.value("image", ""));
+  }
+  if (app.contains("vertices-texture")) {
+    for (const json& uv : app["vertices-texture"]) {
+      reader->uvs.emplace_back(uv.at(0).get<double>(), uv.at(1).get<double>());
+    }
+  }
+}
+
+// The surfaces of one geometry object of city object `id`.
+void ReadGeometry(const json& g, int geom_index, const std::string& id, const std::string& building,
+                  Reader* reader, std::set<std::string>* themes) {
+  const json* sem_values = nullptr;
+  json sem_surfaces = json::array();
+  if (g.contains("semantics")) {
+    sem_surfaces = g["semantics"].value("surfaces", json::array());
+    if (g["semantics"].contains("values")) sem_values = &g["semantics"]["values"];
+  }
+  std::map<std::string, const json*> tex;
+  if (g.contains("texture")) {
+    for (auto t = g["texture"].begin(); t != g["texture"].end(); ++t) {
+      tex[t.key()] = t.value().contains("values") ? &t.value()["values"] : nullptr;
+      themes->insert(t.key());
+    }
+  }
+  int counter = 0;
+  reader->Descend(g.at("boundaries"), sem_values, tex, SurfaceDepth(g.value("type", "")), id,
+                  building, sem_surfaces, geom_index, LodOf(g), &counter);
+}
+
+void ReadObjects(const json& doc, Reader* reader, std::set<std::string>* themes) {
+  const json& objects = doc.at("CityObjects");
+  for (auto it = objects.begin(); it != objects.end(); ++it) {
+    const std::string id = it.key();
+    const json& obj = it.value();
+    const std::string building = BuildingOf(objects, id, obj);
+    if (!obj.contains("geometry")) continue;
+    int geom_index = 0;
+    for (const json& g : obj["geometry"]) {
+      const std::string type = g.value("type", "");
+      if (SurfaceDepth(type) < 0) {
+        if (type != "MultiPoint" && type != "MultiLineString") {
+          reader->Warn(id, "geometry type '" + type + "' is not read");
+        }
+      } else {
+        ReadGeometry(g, geom_index, id, building, reader, themes);
+      }
+      ++geom_index;
+    }
+  }
 }
 
 }  // namespace
@@ -153,101 +282,11 @@ CityModel ReadCityJson(const std::string& path) {
   CityModel model;
   model.file = path;
   try {
-    if (!doc.is_object() || doc.value("type", "") != "CityJSON") {
-      ThrowError(path + ": not a CityJSON file (no \"type\": \"CityJSON\")");
-    }
-    const std::string version = doc.value("version", "");
-    if (version.empty() || !(version[0] == '1' || version[0] == '2')) {
-      ThrowError(path + ": unsupported CityJSON version '" + version + "' (1.0 to 2.0 are read)");
-    }
-    model.format = "CityJSON " + version;
-    if (doc.contains("metadata") && doc["metadata"].contains("referenceSystem")) {
-      model.srs_name = doc["metadata"]["referenceSystem"].get<std::string>();
-    }
-    model.crs = NormalizeCrsName(model.srs_name);
-    if (model.crs.empty()) {
-      const std::string w = path + ": no metadata.referenceSystem; coordinates are used as they are";
-      model.warnings.push_back(w);
-      LogWarning(w);
-    } else if (!IsKnownCrs(model.crs)) {
-      const std::string w = path + ": CRS '" + model.srs_name + "' is not known to PROJ";
-      model.warnings.push_back(w);
-      LogWarning(w);
-    }
-    Eigen::Vector3d scale(1, 1, 1), translate(0, 0, 0);
-    if (doc.contains("transform")) {
-      for (int k = 0; k < 3; ++k) {
-        scale[k] = doc["transform"]["scale"][k].get<double>();
-        translate[k] = doc["transform"]["translate"][k].get<double>();
-      }
-    } else if (version[0] != '1' || version == "1.1") {
-      ThrowError(path + ": CityJSON " + version + " requires \"transform\"");
-    }
     Reader reader{&model, {}, {}, {}};
-    for (const json& v : doc.at("vertices")) {
-      if (!v.is_array() || v.size() != 3) ThrowError(path + ": a vertex is not [x, y, z]");
-      Eigen::Vector3d x;
-      for (int k = 0; k < 3; ++k) x[k] = v[k].get<double>() * scale[k] + translate[k];
-      reader.vertices.push_back(x);
-    }
-    if (doc.contains("appearance")) {
-      const json& app = doc["appearance"];
-      if (app.contains("textures")) {
-        for (const json& t : app["textures"]) reader.texture_uris.push_back(t.value("image", ""));
-      }
-      if (app.contains("vertices-texture")) {
-        for (const json& uv : app["vertices-texture"]) {
-          reader.uvs.emplace_back(uv.at(0).get<double>(), uv.at(1).get<double>());
-        }
-      }
-    }
+    ReadHeaderAndVertices(path, doc, &model, &reader);
+    ReadAppearance(doc, &reader);
     std::set<std::string> themes;
-    const json& objects = doc.at("CityObjects");
-    for (auto it = objects.begin(); it != objects.end(); ++it) {
-      const std::string id = it.key();
-      const json& obj = it.value();
-      // The building is the top of the parents chain (BuildingPart -> Building).
-      std::string building = id;
-      for (int guard = 0; guard < 16; ++guard) {
-        const json& o = objects.contains(building) ? objects[building] : obj;
-        if (!o.contains("parents") || !o["parents"].is_array() || o["parents"].empty()) break;
-        building = o["parents"][0].get<std::string>();
-      }
-      if (!obj.contains("geometry")) continue;
-      int geom_index = 0;
-      for (const json& g : obj["geometry"]) {
-        const std::string type = g.value("type", "");
-        int depth = -1;
-        // Array levels above the surfaces ([ring][vertex]).
-        if (type == "MultiSurface" || type == "CompositeSurface") depth = 1;
-        if (type == "Solid") depth = 2;
-        if (type == "MultiSolid" || type == "CompositeSolid") depth = 3;
-        if (depth < 0) {
-          if (type != "MultiPoint" && type != "MultiLineString") {
-            reader.Warn(id, "geometry type '" + type + "' is not read");
-          }
-          ++geom_index;
-          continue;
-        }
-        const json* sem_values = nullptr;
-        json sem_surfaces = json::array();
-        if (g.contains("semantics")) {
-          sem_surfaces = g["semantics"].value("surfaces", json::array());
-          if (g["semantics"].contains("values")) sem_values = &g["semantics"]["values"];
-        }
-        std::map<std::string, const json*> tex;
-        if (g.contains("texture")) {
-          for (auto t = g["texture"].begin(); t != g["texture"].end(); ++t) {
-            tex[t.key()] = t.value().contains("values") ? &t.value()["values"] : nullptr;
-            themes.insert(t.key());
-          }
-        }
-        int counter = 0;
-        reader.Descend(g.at("boundaries"), sem_values, tex, depth, id, building, sem_surfaces,
-                       geom_index, LodOf(g), &counter);
-        ++geom_index;
-      }
-    }
+    ReadObjects(doc, &reader, &themes);
     model.themes.assign(themes.begin(), themes.end());
   } catch (const json::exception& e) {
     ThrowError(path + ": invalid CityJSON: " + e.what());
