@@ -127,202 +127,284 @@ double BlankFraction(const cv::Mat& rgb, const cv::Mat& mask) {
   return static_cast<double>(blank) / total;
 }
 
+namespace {
+
+// The extraction of one set of models: each (surface, theme) candidate
+// passes the checks in order, the first failing one naming the skip reason.
+class FacadeExtractor {
+ public:
+  explicit FacadeExtractor(const ExtractOptions& options) : options_(options) {}
+  void AddSurface(const CityModel& model, const Surface& s);
+  // texture_coords.json and facades.json, unless write_images is off.
+  void WriteIndex() const;
+  ExtractReport& report() { return report_; }
+
+ private:
+  void AddTexture(const CityModel& model, const Surface& s, const SurfaceTexture& tex);
+  void Skip(const std::string& reason, const std::string& message);
+  void Warn(const std::string& message);
+  // Texture coordinates: one per exterior-ring vertex, all within [0, 1].
+  bool CheckSt(const std::string& where, const Surface& s, const SurfaceTexture& tex);
+  // The facade's ring, area, normal and st area; false (skipped) for a
+  // degenerate ring or st, or an area below min_area.
+  bool DescribeGeometry(const std::string& where, const Surface& s, const SurfaceTexture& tex,
+                        ExtractedFacade* f, double* st_area);
+  // The crop of the texture's bounding box of st; false (skipped) for a
+  // missing texture or a crop below min_texture_px.
+  bool Crop(const std::string& where, const SurfaceTexture& tex, ExtractedFacade* f, cv::Mat* crop);
+  // Polygon mask, coverages and blank fraction; false (skipped) when blank.
+  bool MaskAndMeasure(const std::string& where, const Surface& s, const SurfaceTexture& tex,
+                      const cv::Mat& crop, double st_area, ExtractedFacade* f);
+  // Residuals of the affine st->xyz fit; false (skipped) without one.
+  bool FitResiduals(const std::string& where, ExtractedFacade* f);
+  void Keep(const Surface& s, const SurfaceTexture& tex, const cv::Mat& crop, ExtractedFacade f);
+
+  const ExtractOptions& options_;
+  ExtractReport report_;
+  TextureCache cache_;
+  std::set<std::string> used_names_;
+  std::map<std::string, TexturedFace> coords_;
+};
+
+void FacadeExtractor::Skip(const std::string& reason, const std::string& message) {
+  ++report_.skipped[reason];
+  if (!message.empty()) Warn(message);
+}
+
+void FacadeExtractor::Warn(const std::string& message) {
+  report_.warnings.push_back(message);
+  LogWarning(message);
+}
+
+void FacadeExtractor::AddSurface(const CityModel& model, const Surface& s) {
+  ++report_.surfaces;
+  ++report_.surfaces_by_type[SurfaceTypeName(s.type)];
+  if (!TypeSelected(options_.surfaces, s.type)) {
+    ++report_.skipped["type"];
+    return;
+  }
+  if (s.textures.empty()) {
+    ++report_.skipped["untextured"];
+    return;
+  }
+  for (const SurfaceTexture& tex : s.textures) {
+    if (!options_.theme.empty() && tex.theme != options_.theme) {
+      ++report_.skipped["theme"];
+      continue;
+    }
+    ++report_.textured;
+    AddTexture(model, s, tex);
+  }
+}
+
+void FacadeExtractor::AddTexture(const CityModel& model, const Surface& s,
+                                 const SurfaceTexture& tex) {
+  const std::string where = model.file + ": surface '" + s.id + "' (theme '" + tex.theme + "'): ";
+  if (!CheckSt(where, s, tex)) return;
+  ExtractedFacade f;
+  f.id = s.id;
+  f.surface_id = s.surface_id;
+  f.building_id = s.building_id;
+  f.type = SurfaceTypeName(s.type);
+  f.theme = tex.theme;
+  f.model_file = model.file;
+  f.crs = model.crs;
+  f.texture_path = tex.image_path;
+  double st_area = 0;
+  if (!DescribeGeometry(where, s, tex, &f, &st_area)) return;
+  cv::Mat crop;
+  if (!Crop(where, tex, &f, &crop)) return;
+  if (!MaskAndMeasure(where, s, tex, crop, st_area, &f)) return;
+  if (!FitResiduals(where, &f)) return;
+  Keep(s, tex, crop, std::move(f));
+}
+
+bool FacadeExtractor::CheckSt(const std::string& where, const Surface& s,
+                              const SurfaceTexture& tex) {
+  const std::vector<Eigen::Vector3d>& ring = s.rings[0];
+  if (tex.st.empty() || tex.st[0].size() != ring.size()) {
+    Skip("bad_st_count", where + std::to_string(tex.st.empty() ? 0 : tex.st[0].size()) +
+                             " texture coordinates for " + std::to_string(ring.size()) +
+                             " ring vertices");
+    return false;
+  }
+  bool in_range = true;
+  for (const auto& r : tex.st) {
+    for (const Eigen::Vector2d& p : r) {
+      in_range = in_range && p.allFinite() && p.minCoeff() >= -kStTolerance &&
+                 p.maxCoeff() <= 1 + kStTolerance;
+    }
+  }
+  if (!in_range) {
+    Skip("st_out_of_range", where +
+                                "texture coordinates outside [0, 1] (wrapping "
+                                "textures are not cropped)");
+    return false;
+  }
+  return true;
+}
+
+bool FacadeExtractor::DescribeGeometry(const std::string& where, const Surface& s,
+                                       const SurfaceTexture& tex, ExtractedFacade* f,
+                                       double* st_area) {
+  const std::vector<Eigen::Vector3d>& ring = s.rings[0];
+  f->face.xyz = ClosedRing(ring);
+  f->face.st = tex.st[0];
+  if (!IsClosedRing(ring)) f->face.st.push_back(f->face.st.front());
+  f->area = RingArea(f->face.xyz);
+  for (size_t r = 1; r < s.rings.size(); ++r) f->area -= RingArea(ClosedRing(s.rings[r]));
+  f->normal = RingNormal(f->face.xyz);
+  if (!(f->area > kMinArea) || f->normal.norm() == 0) {
+    Skip("zero_area", where + "zero-area ring (" + std::to_string(f->area) + " m^2)");
+    return false;
+  }
+  *st_area = std::abs(SignedArea2dAboutOrigin(f->face.st));
+  for (size_t r = 1; r < tex.st.size(); ++r) {
+    if (tex.st[r].size() == s.rings[r].size()) {
+      *st_area -= std::abs(SignedArea2dAboutOrigin(tex.st[r]));
+    }
+  }
+  if (!(*st_area > 1e-12)) {
+    Skip("degenerate_st", where + "texture coordinates span no area");
+    return false;
+  }
+  f->planarity = MaxPlaneDeviation(f->face.xyz, f->normal);
+  if (f->planarity > kPlanarityWarn) {
+    Warn(where + "non-planar ring (" + std::to_string(f->planarity) + " m off its plane)");
+  }
+  if (RingSelfIntersects(f->face.xyz, f->normal)) Warn(where + "self-intersecting ring");
+  if (f->area < options_.min_area) {
+    ++report_.skipped["small_area"];
+    return false;
+  }
+  return true;
+}
+
+bool FacadeExtractor::Crop(const std::string& where, const SurfaceTexture& tex, ExtractedFacade* f,
+                           cv::Mat* crop) {
+  std::string why;
+  std::shared_ptr<cv::Mat> image = cache_.Get(tex.image_path, &why);
+  if (!image) {
+    Skip("missing_texture", where + why);
+    return false;
+  }
+  const int W = image->cols, H = image->rows;
+  f->texture_width = W;
+  f->texture_height = H;
+  double u0 = INFINITY, u1 = -INFINITY, v0 = INFINITY, v1 = -INFINITY;
+  for (const Eigen::Vector2d& p : f->face.st) {
+    u0 = std::min(u0, p.x() * W);
+    u1 = std::max(u1, p.x() * W);
+    v0 = std::min(v0, (1 - p.y()) * H);
+    v1 = std::max(v1, (1 - p.y()) * H);
+  }
+  const int x0 = std::clamp(static_cast<int>(std::floor(u0 + kPixelEdgeTolerance)), 0, W - 1);
+  const int y0 = std::clamp(static_cast<int>(std::floor(v0 + kPixelEdgeTolerance)), 0, H - 1);
+  const int x1 = std::clamp(static_cast<int>(std::ceil(u1 - kPixelEdgeTolerance)), x0 + 1, W);
+  const int y1 = std::clamp(static_cast<int>(std::ceil(v1 - kPixelEdgeTolerance)), y0 + 1, H);
+  f->crop_x = x0;
+  f->crop_y = y0;
+  f->width = x1 - x0;
+  f->height = y1 - y0;
+  if (f->width < options_.min_texture_px || f->height < options_.min_texture_px) {
+    ++report_.skipped["small_texture"];
+    return false;
+  }
+  *crop = (*image)(cv::Rect(x0, y0, f->width, f->height));
+  return true;
+}
+
+bool FacadeExtractor::MaskAndMeasure(const std::string& where, const Surface& s,
+                                     const SurfaceTexture& tex, const cv::Mat& crop, double st_area,
+                                     ExtractedFacade* f) {
+  const int W = f->texture_width, H = f->texture_height, x0 = f->crop_x, y0 = f->crop_y;
+  // st of the crop: the same continuous image position, shifted and
+  // rescaled, so every world point keeps its texture content.
+  auto crop_st = [&](const Eigen::Vector2d& p) {
+    const double u = p.x() * W - x0, v = (1 - p.y()) * H - y0;
+    return Eigen::Vector2d(u / f->width, 1 - v / f->height);
+  };
+  auto crop_px = [&](const Eigen::Vector2d& p) {
+    return Eigen::Vector2d(p.x() * W - x0, (1 - p.y()) * H - y0);
+  };
+  for (Eigen::Vector2d& p : f->face.st) p = crop_st(p);
+  cv::Mat mask = cv::Mat::zeros(f->height, f->width, CV_8U);
+  std::vector<cv::Point> poly;
+  for (const Eigen::Vector2d& p : tex.st[0]) poly.push_back(ToFixed(crop_px(p)));
+  cv::fillPoly(mask, std::vector<std::vector<cv::Point>>{poly}, 255, cv::LINE_8, 8);
+  for (size_t r = 1; r < tex.st.size(); ++r) {
+    if (tex.st[r].size() != s.rings[r].size() || tex.st[r].size() < 3) {
+      Warn(where + "interior ring " + std::to_string(r) +
+           " has no matching texture coordinates; not masked");
+      continue;
+    }
+    std::vector<cv::Point> hole;
+    for (const Eigen::Vector2d& p : tex.st[r]) hole.push_back(ToFixed(crop_px(p)));
+    cv::fillPoly(mask, std::vector<std::vector<cv::Point>>{hole}, 0, cv::LINE_8, 8);
+  }
+  f->crop_coverage = static_cast<double>(cv::countNonZero(mask)) / (f->width * f->height);
+  f->texture_coverage = st_area;
+  f->blank_fraction = BlankFraction(crop, mask);
+  if (f->blank_fraction > options_.max_blank) {
+    ++report_.skipped["blank"];
+    return false;
+  }
+  return true;
+}
+
+bool FacadeExtractor::FitResiduals(const std::string& where, ExtractedFacade* f) {
+  // Residuals from a local origin: the fit then runs on small numbers.
+  TexturedFace local = f->face;
+  for (Eigen::Vector3d& x : local.xyz) x -= f->face.xyz[0];
+  try {
+    const TextureMapping fit = TextureMapping::AffineFit(local);
+    f->residual_rms = fit.residual_rms();
+    f->residual_max = fit.residual_max();
+  } catch (const Error& e) {
+    Skip("degenerate_st", where + e.what());
+    return false;
+  }
+  try {
+    TextureMapping::Seed(local);
+  } catch (const Error& e) {
+    Warn(where + "the seed texture mapping has no basis (" + e.what() + ")");
+  }
+  return true;
+}
+
+void FacadeExtractor::Keep(const Surface& s, const SurfaceTexture& tex, const cv::Mat& crop,
+                           ExtractedFacade f) {
+  std::string base = Sanitize(s.id) + (tex.theme.empty() ? "" : "_" + Sanitize(tex.theme));
+  std::string name = base + ".png";
+  for (int k = 2; used_names_.count(name); ++k) name = base + "_" + std::to_string(k) + ".png";
+  used_names_.insert(name);
+  f.name = name;
+  f.face.name = name;
+  if (options_.write_images) WriteImageRGB(JoinPath(options_.out_dir, name), crop.clone());
+  coords_[name] = f.face;
+  report_.facades.push_back(std::move(f));
+  ++report_.kept;
+}
+
+void FacadeExtractor::WriteIndex() const {
+  if (!options_.write_images) return;
+  WriteFileAtomic(JoinPath(options_.out_dir, "texture_coords.json"), FormatTextureCoords(coords_));
+  nlohmann::json arr = nlohmann::json::array();
+  for (const ExtractedFacade& f : report_.facades) arr.push_back(FacadeJson(f));
+  WriteFileAtomic(JoinPath(options_.out_dir, "facades.json"), arr.dump(1) + "\n");
+}
+
+}  // namespace
+
 ExtractReport ExtractFacades(const std::vector<CityModel>& models, const ExtractOptions& options) {
   const auto t0 = std::chrono::steady_clock::now();
-  ExtractReport report;
-  TextureCache cache;
-  std::set<std::string> used_names;
-  std::map<std::string, TexturedFace> coords;
-  auto skip = [&](const std::string& reason, const std::string& message) {
-    ++report.skipped[reason];
-    if (!message.empty()) {
-      report.warnings.push_back(message);
-      LogWarning(message);
-    }
-  };
+  FacadeExtractor extractor(options);
   for (const CityModel& model : models) {
-    for (const Surface& s : model.surfaces) {
-      ++report.surfaces;
-      ++report.surfaces_by_type[SurfaceTypeName(s.type)];
-      if (!TypeSelected(options.surfaces, s.type)) {
-        ++report.skipped["type"];
-        continue;
-      }
-      if (s.textures.empty()) {
-        ++report.skipped["untextured"];
-        continue;
-      }
-      for (const SurfaceTexture& tex : s.textures) {
-        if (!options.theme.empty() && tex.theme != options.theme) {
-          ++report.skipped["theme"];
-          continue;
-        }
-        ++report.textured;
-        const std::string where =
-            model.file + ": surface '" + s.id + "' (theme '" + tex.theme + "'): ";
-        const std::vector<Eigen::Vector3d>& ring = s.rings[0];
-        if (tex.st.empty() || tex.st[0].size() != ring.size()) {
-          skip("bad_st_count", where + std::to_string(tex.st.empty() ? 0 : tex.st[0].size()) +
-                                   " texture coordinates for " + std::to_string(ring.size()) +
-                                   " ring vertices");
-          continue;
-        }
-        bool in_range = true;
-        for (const auto& r : tex.st) {
-          for (const Eigen::Vector2d& p : r) {
-            in_range = in_range && p.allFinite() && p.minCoeff() >= -kStTolerance &&
-                       p.maxCoeff() <= 1 + kStTolerance;
-          }
-        }
-        if (!in_range) {
-          skip("st_out_of_range", where + "texture coordinates outside [0, 1] (wrapping "
-                                          "textures are not cropped)");
-          continue;
-        }
-        ExtractedFacade f;
-        f.id = s.id;
-        f.surface_id = s.surface_id;
-        f.building_id = s.building_id;
-        f.type = SurfaceTypeName(s.type);
-        f.theme = tex.theme;
-        f.model_file = model.file;
-        f.crs = model.crs;
-        f.texture_path = tex.image_path;
-        f.face.xyz = ClosedRing(ring);
-        f.face.st = tex.st[0];
-        if (!IsClosedRing(ring)) f.face.st.push_back(f.face.st.front());
-        f.area = RingArea(f.face.xyz);
-        for (size_t r = 1; r < s.rings.size(); ++r) f.area -= RingArea(ClosedRing(s.rings[r]));
-        f.normal = RingNormal(f.face.xyz);
-        if (!(f.area > kMinArea) || f.normal.norm() == 0) {
-          skip("zero_area", where + "zero-area ring (" + std::to_string(f.area) + " m^2)");
-          continue;
-        }
-        double st_area = std::abs(SignedArea2dAboutOrigin(f.face.st));
-        for (size_t r = 1; r < tex.st.size(); ++r) {
-          if (tex.st[r].size() == s.rings[r].size()) st_area -= std::abs(SignedArea2dAboutOrigin(tex.st[r]));
-        }
-        if (!(st_area > 1e-12)) {
-          skip("degenerate_st", where + "texture coordinates span no area");
-          continue;
-        }
-        f.planarity = MaxPlaneDeviation(f.face.xyz, f.normal);
-        if (f.planarity > kPlanarityWarn) {
-          const std::string w = where + "non-planar ring (" + std::to_string(f.planarity) +
-                                " m off its plane)";
-          report.warnings.push_back(w);
-          LogWarning(w);
-        }
-        if (RingSelfIntersects(f.face.xyz, f.normal)) {
-          const std::string w = where + "self-intersecting ring";
-          report.warnings.push_back(w);
-          LogWarning(w);
-        }
-        if (f.area < options.min_area) {
-          ++report.skipped["small_area"];
-          continue;
-        }
-        std::string why;
-        std::shared_ptr<cv::Mat> image = cache.Get(tex.image_path, &why);
-        if (!image) {
-          skip("missing_texture", where + why);
-          continue;
-        }
-        const int W = image->cols, H = image->rows;
-        f.texture_width = W;
-        f.texture_height = H;
-        double u0 = INFINITY, u1 = -INFINITY, v0 = INFINITY, v1 = -INFINITY;
-        for (const Eigen::Vector2d& p : f.face.st) {
-          u0 = std::min(u0, p.x() * W);
-          u1 = std::max(u1, p.x() * W);
-          v0 = std::min(v0, (1 - p.y()) * H);
-          v1 = std::max(v1, (1 - p.y()) * H);
-        }
-        const int x0 = std::clamp(static_cast<int>(std::floor(u0 + kPixelEdgeTolerance)), 0, W - 1);
-        const int y0 = std::clamp(static_cast<int>(std::floor(v0 + kPixelEdgeTolerance)), 0, H - 1);
-        const int x1 = std::clamp(static_cast<int>(std::ceil(u1 - kPixelEdgeTolerance)), x0 + 1, W);
-        const int y1 = std::clamp(static_cast<int>(std::ceil(v1 - kPixelEdgeTolerance)), y0 + 1, H);
-        f.crop_x = x0;
-        f.crop_y = y0;
-        f.width = x1 - x0;
-        f.height = y1 - y0;
-        if (f.width < options.min_texture_px || f.height < options.min_texture_px) {
-          ++report.skipped["small_texture"];
-          continue;
-        }
-        // st of the crop: the same continuous image position, shifted and
-        // rescaled, so every world point keeps its texture content.
-        auto crop_st = [&](const Eigen::Vector2d& p) {
-          const double u = p.x() * W - x0, v = (1 - p.y()) * H - y0;
-          return Eigen::Vector2d(u / f.width, 1 - v / f.height);
-        };
-        auto crop_px = [&](const Eigen::Vector2d& p) {
-          return Eigen::Vector2d(p.x() * W - x0, (1 - p.y()) * H - y0);
-        };
-        for (Eigen::Vector2d& p : f.face.st) p = crop_st(p);
-        const cv::Mat crop = (*image)(cv::Rect(x0, y0, f.width, f.height));
-        cv::Mat mask = cv::Mat::zeros(f.height, f.width, CV_8U);
-        std::vector<cv::Point> poly;
-        for (const Eigen::Vector2d& p : tex.st[0]) poly.push_back(ToFixed(crop_px(p)));
-        cv::fillPoly(mask, std::vector<std::vector<cv::Point>>{poly}, 255, cv::LINE_8, 8);
-        for (size_t r = 1; r < tex.st.size(); ++r) {
-          if (tex.st[r].size() != s.rings[r].size() || tex.st[r].size() < 3) {
-            const std::string w = where + "interior ring " + std::to_string(r) +
-                                  " has no matching texture coordinates; not masked";
-            report.warnings.push_back(w);
-            LogWarning(w);
-            continue;
-          }
-          std::vector<cv::Point> hole;
-          for (const Eigen::Vector2d& p : tex.st[r]) hole.push_back(ToFixed(crop_px(p)));
-          cv::fillPoly(mask, std::vector<std::vector<cv::Point>>{hole}, 0, cv::LINE_8, 8);
-        }
-        f.crop_coverage = static_cast<double>(cv::countNonZero(mask)) / (f.width * f.height);
-        f.texture_coverage = st_area;
-        f.blank_fraction = BlankFraction(crop, mask);
-        if (f.blank_fraction > options.max_blank) {
-          ++report.skipped["blank"];
-          continue;
-        }
-        // Residuals from a local origin: the fit then runs on small numbers.
-        TexturedFace local = f.face;
-        for (Eigen::Vector3d& x : local.xyz) x -= f.face.xyz[0];
-        try {
-          const TextureMapping fit = TextureMapping::AffineFit(local);
-          f.residual_rms = fit.residual_rms();
-          f.residual_max = fit.residual_max();
-        } catch (const Error& e) {
-          skip("degenerate_st", where + e.what());
-          continue;
-        }
-        try {
-          TextureMapping::Seed(local);
-        } catch (const Error& e) {
-          const std::string w = where + "the seed texture mapping has no basis (" + e.what() + ")";
-          report.warnings.push_back(w);
-          LogWarning(w);
-        }
-        std::string base = Sanitize(s.id) + (tex.theme.empty() ? "" : "_" + Sanitize(tex.theme));
-        std::string name = base + ".png";
-        for (int k = 2; used_names.count(name); ++k) name = base + "_" + std::to_string(k) + ".png";
-        used_names.insert(name);
-        f.name = name;
-        f.face.name = name;
-        if (options.write_images) WriteImageRGB(JoinPath(options.out_dir, name), crop.clone());
-        coords[name] = f.face;
-        report.facades.push_back(std::move(f));
-        ++report.kept;
-      }
-    }
+    for (const Surface& s : model.surfaces) extractor.AddSurface(model, s);
   }
-  if (options.write_images) {
-    WriteFileAtomic(JoinPath(options.out_dir, "texture_coords.json"), FormatTextureCoords(coords));
-    nlohmann::json arr = nlohmann::json::array();
-    for (const ExtractedFacade& f : report.facades) arr.push_back(FacadeJson(f));
-    WriteFileAtomic(JoinPath(options.out_dir, "facades.json"), arr.dump(1) + "\n");
-  }
-  report.seconds =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  extractor.WriteIndex();
+  ExtractReport report = std::move(extractor.report());
+  report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return report;
 }
 
@@ -389,9 +471,10 @@ std::string ExtractReport::Format() const {
       rms_sum += f.residual_rms;
     }
     char buf[200];
-    std::snprintf(buf, sizeof(buf),
-                  "affine st->xyz residual: mean RMS %.4f m, worst RMS %.4f m, worst vertex %.4f m\n",
-                  rms_sum / facades.size(), rms_max, max_max);
+    std::snprintf(
+        buf, sizeof(buf),
+        "affine st->xyz residual: mean RMS %.4f m, worst RMS %.4f m, worst vertex %.4f m\n",
+        rms_sum / facades.size(), rms_max, max_max);
     o << buf;
   }
   for (const std::string& e : errors) o << "error: " << e << "\n";
