@@ -1,13 +1,17 @@
 #pragma once
 
-// Test helpers (header-only, for *_test.cc files): temporary folders.
+// Test helpers (header-only, for *_test.cc files): temporary folders and
+// error messages.
 #include <gtest/gtest.h>
 #include <unistd.h>
 
 #include <filesystem>
+#include <functional>
 #include <string>
 #include <system_error>
+#include <vector>
 
+#include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
 
 namespace citymatch {
@@ -59,5 +63,29 @@ class ScopedTempDir {
 
   std::string path_;
 };
+
+// The message of the Error that `f` throws; empty when it throws none.
+inline std::string ErrorOf(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+// Expects `fn` to throw an Error whose message contains every piece.
+template <typename Fn>
+void ExpectErrorContaining(Fn fn, const std::vector<std::string>& pieces) {
+  try {
+    fn();
+    ADD_FAILURE() << "expected Error containing '" << pieces.front() << "'";
+  } catch (const Error& e) {
+    const std::string msg = e.what();
+    for (const std::string& piece : pieces) {
+      EXPECT_NE(msg.find(piece), std::string::npos) << "missing '" << piece << "' in: " << msg;
+    }
+  }
+}
 
 }  // namespace citymatch

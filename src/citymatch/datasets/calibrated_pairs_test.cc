@@ -15,19 +15,6 @@ namespace fs = std::filesystem;
 
 const std::string kTempleRoot = std::string(CITYMATCH_SHARED_DIR) + "/data/temple_md1500";
 
-template <typename Fn>
-void ExpectErrorContaining(Fn fn, const std::vector<std::string>& pieces) {
-  try {
-    fn();
-    ADD_FAILURE() << "expected Error containing '" << pieces.front() << "'";
-  } catch (const Error& e) {
-    const std::string msg = e.what();
-    for (const std::string& piece : pieces) {
-      EXPECT_NE(msg.find(piece), std::string::npos) << "missing '" << piece << "' in: " << msg;
-    }
-  }
-}
-
 const char kK[] = "100 0 50 0 110 40 0 0 1";
 const char kIdentityPose[] = "1 0 0 0 1 0 0 0 1 0.5 0 0";
 

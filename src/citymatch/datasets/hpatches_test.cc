@@ -13,15 +13,6 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::string ErrorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
-}
-
 // A sequence folder with (empty) images and scaled-identity homographies;
 // the listing does not decode images.
 void MakeSequence(const ScopedTempDir& dir, const std::string& seq) {

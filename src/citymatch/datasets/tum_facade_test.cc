@@ -21,20 +21,6 @@ const std::string kTumRoot = std::string(CITYMATCH_SHARED_DIR) + "/data/tum_faca
 
 std::string TumFile(const std::string& name) { return JoinPath(kTumRoot, name); }
 
-// Asserts that `fn` throws Error whose message contains every piece.
-template <typename Fn>
-void ExpectErrorContaining(Fn fn, const std::vector<std::string>& pieces) {
-  try {
-    fn();
-    ADD_FAILURE() << "expected Error containing '" << pieces.front() << "'";
-  } catch (const Error& e) {
-    const std::string msg = e.what();
-    for (const std::string& piece : pieces) {
-      EXPECT_NE(msg.find(piece), std::string::npos) << "missing '" << piece << "' in: " << msg;
-    }
-  }
-}
-
 // One valid pairs line (the first of pairs_offline.txt), CRLF as the seed.
 const char kGoodLine[] =
     "facade/gabelsburgerstrasse/build3/DEBY_LOD2_4906981_DSC04694.jpg "

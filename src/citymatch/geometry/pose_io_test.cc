@@ -4,18 +4,10 @@
 
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
+#include "citymatch/core/test_util.h"
 
 namespace citymatch {
 namespace {
-
-std::string ErrorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
-}
 
 TEST(PoseIo, ParsesFieldsAndNamesTheBadOne) {
   const std::vector<std::string> tok = {"a.png", "1", "2.5", "-3e2", "x"};

@@ -13,15 +13,6 @@
 namespace citymatch {
 namespace {
 
-std::string ErrorMessage(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
-}
-
 cv::Mat RandomFloat(int w, int h, int channels, unsigned seed) {
   cv::Mat m(h, w, CV_MAKETYPE(CV_32F, channels));
   std::mt19937 rng(seed);
@@ -284,7 +275,7 @@ TEST(ImageIo, WriteAndLoadKeepRgbOrder) {
   const cv::Mat back = LoadImageRGB(path);
   ASSERT_EQ(back.type(), CV_8UC3);
   EXPECT_EQ(back.at<cv::Vec3b>(2, 3), cv::Vec3b(10, 20, 30));
-  EXPECT_NE(ErrorMessage([&] { WriteImageRGB(JoinPath(dir.path(), "noext"), rgb); }), "");
+  EXPECT_NE(ErrorOf([&] { WriteImageRGB(JoinPath(dir.path(), "noext"), rgb); }), "");
 }
 
 TEST(ImageIo, LoadsRealHpatchesPpm) {
@@ -298,13 +289,13 @@ TEST(ImageIo, ErrorsNameTheFile) {
   const ScopedTempDir temp;
   const std::string dir = temp.path();
   const std::string missing = JoinPath(dir, "does_not_exist.png");
-  EXPECT_NE(ErrorMessage([&] { LoadImageRGB(missing); }).find(missing), std::string::npos);
+  EXPECT_NE(ErrorOf([&] { LoadImageRGB(missing); }).find(missing), std::string::npos);
   const std::string corrupt = JoinPath(dir, "corrupt.png");
   WriteFileAtomic(corrupt, "this is not a png");
-  EXPECT_NE(ErrorMessage([&] { LoadImageRGB(corrupt); }).find(corrupt), std::string::npos);
+  EXPECT_NE(ErrorOf([&] { LoadImageRGB(corrupt); }).find(corrupt), std::string::npos);
   const std::string empty = JoinPath(dir, "empty.jpg");
   WriteFileAtomic(empty, "");
-  EXPECT_NE(ErrorMessage([&] { LoadImageRGB(empty); }).find(empty), std::string::npos);
+  EXPECT_NE(ErrorOf([&] { LoadImageRGB(empty); }).find(empty), std::string::npos);
 }
 
 }  // namespace
