@@ -21,45 +21,32 @@ std::string FieldName(int field) {
 }  // namespace
 
 std::vector<CalibratedPair> ReadCalibratedPairs(const std::string& pairs_file) {
-  const std::vector<std::string> lines = SplitLines(ReadFile(pairs_file));
   std::vector<CalibratedPair> pairs;
-  for (size_t li = 0; li < lines.size(); ++li) {
-    const int line = static_cast<int>(li) + 1;
-    const std::vector<std::string> tok = SplitWhitespace(lines[li]);
-    if (tok.empty()) continue;
-    if (static_cast<int>(tok.size()) != kPairFields) {
-      ThrowInputError(pairs_file, line,
-                      "expected " + std::to_string(kPairFields) +
-                          " fields (name0 name1 K0(9) K1(9) R(9) t(3)), found " +
-                          std::to_string(tok.size()));
-    }
-    const std::vector<double> v = ParseFiniteFields(
-        pairs_file, line, tok, 2, kPairFields - 2, [](int field, const std::string& token) {
-          return "field " + std::to_string(field) + " (" + FieldName(field) +
-                 ") is not a finite number: '" + token + "'";
-        });
-    CalibratedPair p;
-    p.name0 = tok[0];
-    p.name1 = tok[1];
-    p.line = line;
-    p.K0 = Matrix3dFromRowMajor(v, 0);
-    p.K1 = Matrix3dFromRowMajor(v, 9);
-    const Eigen::Matrix3d r = Matrix3dFromRowMajor(v, 18);
-    const Eigen::Vector3d t = Vector3dFrom(v, 27);
-    for (int k = 0; k < 2; ++k) {
-      // The reference keeps only fx fy cx cy, so a skew would be dropped
-      // silently.
-      const std::string defect = IntrinsicDefect(k == 0 ? p.K0 : p.K1, /*allow_skew=*/false);
-      if (!defect.empty()) {
-        ThrowInputError(
-            pairs_file, line,
-            std::string(k == 0 ? "K0" : "K1") + " is not an intrinsic matrix: " + defect);
-      }
-    }
-    CheckPoseFileRotation(pairs_file, line, r);
-    p.cam1_from_cam0 = Rigid3d(r, t);
-    pairs.push_back(p);
-  }
+  ForEachPairsLine(
+      pairs_file, kPairFields, "name0 name1 K0(9) K1(9) R(9) t(3)", FieldName,
+      [&](int line, const std::vector<std::string>& tok, const std::vector<double>& v) {
+        CalibratedPair p;
+        p.name0 = tok[0];
+        p.name1 = tok[1];
+        p.line = line;
+        p.K0 = Matrix3dFromRowMajor(v, 0);
+        p.K1 = Matrix3dFromRowMajor(v, 9);
+        const Eigen::Matrix3d r = Matrix3dFromRowMajor(v, 18);
+        const Eigen::Vector3d t = Vector3dFrom(v, 27);
+        for (int k = 0; k < 2; ++k) {
+          // The reference keeps only fx fy cx cy, so a skew would be dropped
+          // silently.
+          const std::string defect = IntrinsicDefect(k == 0 ? p.K0 : p.K1, /*allow_skew=*/false);
+          if (!defect.empty()) {
+            ThrowInputError(
+                pairs_file, line,
+                std::string(k == 0 ? "K0" : "K1") + " is not an intrinsic matrix: " + defect);
+          }
+        }
+        CheckPoseFileRotation(pairs_file, line, r);
+        p.cam1_from_cam0 = Rigid3d(r, t);
+        pairs.push_back(p);
+      });
   return pairs;
 }
 

@@ -22,39 +22,26 @@ std::string PairFieldName(int field) {
 }  // namespace
 
 std::vector<TumPair> ReadTumPairs(const std::string& pairs_file) {
-  const std::vector<std::string> lines = SplitLines(ReadFile(pairs_file));
   std::vector<TumPair> pairs;
-  for (size_t li = 0; li < lines.size(); ++li) {
-    const int line = static_cast<int>(li) + 1;
-    const std::vector<std::string> tok = SplitWhitespace(lines[li]);
-    if (tok.empty()) continue;
-    if (static_cast<int>(tok.size()) != kPairFields) {
-      ThrowInputError(pairs_file, line,
-                      "expected " + std::to_string(kPairFields) +
-                          " fields (facade_image camera_image K(9) R(9) t(3)), found " +
-                          std::to_string(tok.size()));
-    }
-    const std::vector<double> v = ParseFiniteFields(
-        pairs_file, line, tok, 2, kPairFields - 2, [](int field, const std::string& token) {
-          return "field " + std::to_string(field) + " (" + PairFieldName(field) +
-                 ") is not a finite number: '" + token + "'";
-        });
-    TumPair p;
-    p.facade_path = tok[0];
-    p.image_path = tok[1];
-    p.line = line;
-    p.K = Matrix3dFromRowMajor(v, 0);
-    const Eigen::Matrix3d r = Matrix3dFromRowMajor(v, 9);
-    const Eigen::Vector3d t = Vector3dFrom(v, 18);
-    const std::string k_defect = IntrinsicDefect(p.K, /*allow_skew=*/true);
-    if (!k_defect.empty()) {
-      ThrowInputError(pairs_file, line, "K is not an intrinsic matrix: " + k_defect);
-    }
-    // The seed stores R to 6 decimals (defect ~1e-6).
-    CheckPoseFileRotation(pairs_file, line, r);
-    p.cam_from_world = Rigid3d(r, t);
-    pairs.push_back(p);
-  }
+  ForEachPairsLine(
+      pairs_file, kPairFields, "facade_image camera_image K(9) R(9) t(3)", PairFieldName,
+      [&](int line, const std::vector<std::string>& tok, const std::vector<double>& v) {
+        TumPair p;
+        p.facade_path = tok[0];
+        p.image_path = tok[1];
+        p.line = line;
+        p.K = Matrix3dFromRowMajor(v, 0);
+        const Eigen::Matrix3d r = Matrix3dFromRowMajor(v, 9);
+        const Eigen::Vector3d t = Vector3dFrom(v, 18);
+        const std::string k_defect = IntrinsicDefect(p.K, /*allow_skew=*/true);
+        if (!k_defect.empty()) {
+          ThrowInputError(pairs_file, line, "K is not an intrinsic matrix: " + k_defect);
+        }
+        // The seed stores R to 6 decimals (defect ~1e-6).
+        CheckPoseFileRotation(pairs_file, line, r);
+        p.cam_from_world = Rigid3d(r, t);
+        pairs.push_back(p);
+      });
   return pairs;
 }
 

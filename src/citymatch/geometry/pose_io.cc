@@ -22,6 +22,29 @@ std::vector<double> ParseFiniteFields(
   return values;
 }
 
+void ForEachPairsLine(const std::string& file, int num_fields, const std::string& layout,
+                      const std::function<std::string(int field)>& field_name,
+                      const std::function<void(int line, const std::vector<std::string>& tokens,
+                                               const std::vector<double>& values)>& on_line) {
+  const std::vector<std::string> lines = SplitLines(ReadFile(file));
+  for (size_t li = 0; li < lines.size(); ++li) {
+    const int line = static_cast<int>(li) + 1;
+    const std::vector<std::string> tok = SplitWhitespace(lines[li]);
+    if (tok.empty()) continue;
+    if (static_cast<int>(tok.size()) != num_fields) {
+      ThrowInputError(file, line,
+                      "expected " + std::to_string(num_fields) + " fields (" + layout +
+                          "), found " + std::to_string(tok.size()));
+    }
+    const std::vector<double> values =
+        ParseFiniteFields(file, line, tok, 2, num_fields - 2, [&](int field, const std::string& t) {
+          return "field " + std::to_string(field) + " (" + field_name(field) +
+                 ") is not a finite number: '" + t + "'";
+        });
+    on_line(line, tok, values);
+  }
+}
+
 Eigen::Matrix3d Matrix3dFromRowMajor(const std::vector<double>& values, size_t offset) {
   Eigen::Matrix3d m;
   for (int i = 0; i < 9; ++i) m(i / 3, i % 3) = values.at(offset + i);

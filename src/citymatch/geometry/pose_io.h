@@ -27,6 +27,17 @@ std::vector<double> ParseFiniteFields(
     const std::string& file, int line, const std::vector<std::string>& tokens, size_t first,
     size_t count, const std::function<std::string(int field, const std::string& token)>& describe);
 
+// Reads a pairs file line by line: empty lines are skipped (CRLF accepted);
+// every other line must hold `num_fields` tokens, two names and then finite
+// numbers, else Error "file:line: expected N fields (<layout>), found M" or
+// "file:line: field F (<field_name(F)>) is not a finite number: 'x'". Calls
+// on_line with the 1-based line, its tokens and its numbers, line after
+// line, so an error in an earlier line is reported first.
+void ForEachPairsLine(const std::string& file, int num_fields, const std::string& layout,
+                      const std::function<std::string(int field)>& field_name,
+                      const std::function<void(int line, const std::vector<std::string>& tokens,
+                                               const std::vector<double>& values)>& on_line);
+
 // The 3x3 matrix of values[offset, offset + 9), row-major.
 Eigen::Matrix3d Matrix3dFromRowMajor(const std::vector<double>& values, size_t offset);
 // values[offset, offset + 3).
