@@ -5,6 +5,7 @@
 
 #include "citymatch/core/error.h"
 #include "citymatch/estimation/absolute_pose_covariance.h"
+#include "citymatch/geometry/polygon.h"
 
 namespace citymatch {
 namespace {
@@ -156,14 +157,6 @@ void CheckInput(const std::vector<Eigen::Vector2d>& points2d,
 }
 
 }  // namespace
-
-Eigen::Vector3d CentroidOf(const std::vector<Eigen::Vector3d>& points) {
-  if (points.empty()) return Eigen::Vector3d::Zero();
-  const Eigen::Vector3d ref = points.front();
-  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
-  for (const Eigen::Vector3d& p : points) sum += p - ref;
-  return ref + sum / static_cast<double>(points.size());
-}
 
 const std::vector<double>& AbsolutePoseSweepThresholds() {
   static const std::vector<double> kThresholds = {4, 8, 12, 20, 30};

@@ -6,6 +6,7 @@
 
 #include "citymatch/estimation/ransac.h"
 #include "citymatch/geometry/camera.h"
+#include "citymatch/geometry/polygon.h"  // CentroidOf: the report's origin
 #include "citymatch/geometry/rigid3d.h"
 
 namespace citymatch {
@@ -52,10 +53,6 @@ struct AbsolutePoseReport : RansacStats {
 AbsolutePoseReport EstimateAbsolutePose(const std::vector<Eigen::Vector2d>& points2d,
                                         const std::vector<Eigen::Vector3d>& points3d,
                                         const Camera& camera, const AbsolutePoseOptions& options);
-
-// Mean of the points, accumulated relative to the first point so that 1e6
-// magnitudes lose no digits.
-Eigen::Vector3d CentroidOf(const std::vector<Eigen::Vector3d>& points);
 
 // The robust path (localize) over correspondences in groups of coplanar
 // points (`groups[i]`: e.g. the facade of correspondence i):

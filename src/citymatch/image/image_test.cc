@@ -8,24 +8,10 @@
 
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
+#include "citymatch/core/test_util.h"
 
 namespace citymatch {
 namespace {
-
-std::string TempDir() {
-  const std::string dir = "/tmp/citymatch_image_test_" + std::to_string(::getpid());
-  CreateDirectories(dir);
-  return dir;
-}
-
-std::string ErrorMessage(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
-}
 
 cv::Mat RandomFloat(int w, int h, int channels, unsigned seed) {
   cv::Mat m(h, w, CV_MAKETYPE(CV_32F, channels));
@@ -282,13 +268,14 @@ TEST(BlackWhiteMask, BorderBandIsGrownAndSpecklesIgnored) {
 }
 
 TEST(ImageIo, WriteAndLoadKeepRgbOrder) {
-  const std::string path = JoinPath(TempDir(), "rgb.png");
+  const ScopedTempDir dir;
+  const std::string path = JoinPath(dir.path(), "rgb.png");
   cv::Mat rgb(4, 5, CV_8UC3, cv::Scalar(10, 20, 30));
   WriteImageRGB(path, rgb);
   const cv::Mat back = LoadImageRGB(path);
   ASSERT_EQ(back.type(), CV_8UC3);
   EXPECT_EQ(back.at<cv::Vec3b>(2, 3), cv::Vec3b(10, 20, 30));
-  EXPECT_NE(ErrorMessage([&] { WriteImageRGB(JoinPath(TempDir(), "noext"), rgb); }), "");
+  EXPECT_NE(ErrorOf([&] { WriteImageRGB(JoinPath(dir.path(), "noext"), rgb); }), "");
 }
 
 TEST(ImageIo, LoadsRealHpatchesPpm) {
@@ -299,15 +286,16 @@ TEST(ImageIo, LoadsRealHpatchesPpm) {
 }
 
 TEST(ImageIo, ErrorsNameTheFile) {
-  const std::string dir = TempDir();
+  const ScopedTempDir temp;
+  const std::string dir = temp.path();
   const std::string missing = JoinPath(dir, "does_not_exist.png");
-  EXPECT_NE(ErrorMessage([&] { LoadImageRGB(missing); }).find(missing), std::string::npos);
+  EXPECT_NE(ErrorOf([&] { LoadImageRGB(missing); }).find(missing), std::string::npos);
   const std::string corrupt = JoinPath(dir, "corrupt.png");
   WriteFileAtomic(corrupt, "this is not a png");
-  EXPECT_NE(ErrorMessage([&] { LoadImageRGB(corrupt); }).find(corrupt), std::string::npos);
+  EXPECT_NE(ErrorOf([&] { LoadImageRGB(corrupt); }).find(corrupt), std::string::npos);
   const std::string empty = JoinPath(dir, "empty.jpg");
   WriteFileAtomic(empty, "");
-  EXPECT_NE(ErrorMessage([&] { LoadImageRGB(empty); }).find(empty), std::string::npos);
+  EXPECT_NE(ErrorOf([&] { LoadImageRGB(empty); }).find(empty), std::string::npos);
 }
 
 }  // namespace

@@ -3,37 +3,23 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
 #include <filesystem>
 
+#include "citymatch/citygml/texture_coords_io.h"
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
-#include "citymatch/datasets/tum_facade.h"
+#include "citymatch/geometry/pose_io.h"
 
 namespace citymatch {
 namespace {
 
 namespace fs = std::filesystem;
 
-std::string FormatDouble(double v) {
-  char buf[32];
-  std::snprintf(buf, sizeof(buf), "%.17g", v);
-  return buf;
-}
-
 bool IsImageFile(const fs::path& p) {
   std::string ext = p.extension().string();
   std::transform(ext.begin(), ext.end(), ext.begin(), ::tolower);
   return ext == ".jpg" || ext == ".jpeg" || ext == ".png" || ext == ".ppm" || ext == ".tif" ||
          ext == ".tiff" || ext == ".bmp";
-}
-
-double ClosestOnSegment(const Eigen::Vector3d& a, const Eigen::Vector3d& b,
-                        const Eigen::Vector3d& p) {
-  const Eigen::Vector3d ab = b - a;
-  const double len2 = ab.squaredNorm();
-  const double f = len2 > 0 ? std::clamp((p - a).dot(ab) / len2, 0.0, 1.0) : 0.0;
-  return (a + f * ab - p).norm();
 }
 
 }  // namespace
@@ -110,20 +96,16 @@ std::vector<CameraListEntry> ReadCameraList(const std::string& file) {
                       "expected 24 fields `image_path K(9) R(9) t(3) width height`, got " +
                           std::to_string(tok.size()));
     }
-    double v[23];
-    for (int i = 0; i < 23; ++i) {
-      if (!ParseFiniteDouble(tok[i + 1], &v[i])) {
-        ThrowInputError(
-            file, line,
-            "field " + std::to_string(i + 2) + " '" + tok[i + 1] + "' is not a finite number");
-      }
-    }
+    const std::vector<double> v =
+        ParseFiniteFields(file, line, tok, 1, 23, [](int field, const std::string& token) {
+          return "field " + std::to_string(field) + " '" + token + "' is not a finite number";
+        });
     CameraListEntry e;
     e.line = line;
     e.image_path = tok[0];
-    for (int i = 0; i < 9; ++i) e.camera.K(i / 3, i % 3) = v[i];
-    for (int i = 0; i < 9; ++i) e.cam_from_world.rotation(i / 3, i % 3) = v[9 + i];
-    for (int i = 0; i < 3; ++i) e.cam_from_world.translation(i) = v[18 + i];
+    e.camera.K = Matrix3dFromRowMajor(v, 0);
+    e.cam_from_world.rotation = Matrix3dFromRowMajor(v, 9);
+    e.cam_from_world.translation = Vector3dFrom(v, 18);
     if (v[21] != std::floor(v[21]) || v[22] != std::floor(v[22]) || v[21] < 1 || v[22] < 1) {
       ThrowInputError(file, line, "width and height must be positive integers");
     }
@@ -145,11 +127,8 @@ std::vector<CameraListEntry> ReadCameraList(const std::string& file) {
 std::string FormatCameraList(const std::vector<CameraListEntry>& cameras) {
   std::string out;
   for (const CameraListEntry& e : cameras) {
-    out += e.image_path;
-    for (int i = 0; i < 9; ++i) out += " " + FormatDouble(e.camera.K(i / 3, i % 3));
-    for (int i = 0; i < 9; ++i) out += " " + FormatDouble(e.cam_from_world.rotation(i / 3, i % 3));
-    for (int i = 0; i < 3; ++i) out += " " + FormatDouble(e.cam_from_world.translation(i));
-    out += " " + std::to_string(e.camera.width) + " " + std::to_string(e.camera.height) + "\n";
+    out += FormatCameraLine(e.image_path, e.camera.K, e.cam_from_world, e.camera.width,
+                            e.camera.height);
   }
   return out;
 }
@@ -204,56 +183,6 @@ Camera ReadCameraJson(const std::string& file) {
     }
   }
   return cam;
-}
-
-std::vector<Eigen::Vector3d> OpenRing(const std::vector<Eigen::Vector3d>& ring) {
-  std::vector<Eigen::Vector3d> out = ring;
-  if (out.size() > 1 && out.front() == out.back()) out.pop_back();
-  return out;
-}
-
-Eigen::Vector3d RingCentroid(const std::vector<Eigen::Vector3d>& ring) {
-  const std::vector<Eigen::Vector3d> open = OpenRing(ring);
-  if (open.empty()) return Eigen::Vector3d::Zero();
-  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
-  for (const Eigen::Vector3d& x : open) sum += x - open[0];
-  return open[0] + sum / static_cast<double>(open.size());
-}
-
-bool InsidePolygon2d(const std::vector<Eigen::Vector2d>& poly, const Eigen::Vector2d& p) {
-  bool inside = false;
-  const size_t n = poly.size();
-  for (size_t i = 0, j = n - 1; i < n; j = i++) {
-    const Eigen::Vector2d& a = poly[i];
-    const Eigen::Vector2d& b = poly[j];
-    if ((a.y() > p.y()) != (b.y() > p.y()) &&
-        p.x() < (b.x() - a.x()) * (p.y() - a.y()) / (b.y() - a.y()) + a.x()) {
-      inside = !inside;
-    }
-  }
-  return inside;
-}
-
-double DistanceToPolygon(const std::vector<Eigen::Vector3d>& ring, const Eigen::Vector3d& p) {
-  const std::vector<Eigen::Vector3d> open = OpenRing(ring);
-  if (open.empty()) return std::numeric_limits<double>::infinity();
-  const Eigen::Vector3d o = open[0];
-  const Eigen::Vector3d n = RingNormal(open);
-  double best = std::numeric_limits<double>::infinity();
-  for (size_t i = 0; i < open.size(); ++i) {
-    best = std::min(best, ClosestOnSegment(open[i] - o, open[(i + 1) % open.size()] - o, p - o));
-  }
-  if (n.squaredNorm() == 0 || open.size() < 3) return best;
-  // Inside test in the plane: project onto two in-plane axes.
-  const Eigen::Vector3d ax = (open[1] - o).normalized();
-  const Eigen::Vector3d ay = n.cross(ax);
-  std::vector<Eigen::Vector2d> poly;
-  for (const Eigen::Vector3d& x : open) poly.emplace_back((x - o).dot(ax), (x - o).dot(ay));
-  const Eigen::Vector3d q = p - o;
-  if (InsidePolygon2d(poly, Eigen::Vector2d(q.dot(ax), q.dot(ay)))) {
-    best = std::min(best, std::abs(q.dot(n)));
-  }
-  return best;
 }
 
 }  // namespace citymatch
