@@ -20,6 +20,16 @@ class ScopedFreshRng {
   uint64 saved_;
 };
 
+// Pixels -> normalised image coordinates with fx fy cx cy (n x 2, double).
+cv::Mat NormalizedPoints(const std::vector<Eigen::Vector2d>& points, const Eigen::Matrix3d& K) {
+  cv::Mat out(static_cast<int>(points.size()), 2, CV_64F);
+  for (int i = 0; i < out.rows; ++i) {
+    out.at<double>(i, 0) = (points[i].x() - K(0, 2)) / K(0, 0);
+    out.at<double>(i, 1) = (points[i].y() - K(1, 2)) / K(1, 1);
+  }
+  return out;
+}
+
 }  // namespace
 
 const std::vector<double>& RelativePoseSweepThresholds() {
@@ -50,13 +60,8 @@ RelativePoseReport EstimateRelativePose(const std::vector<Eigen::Vector2d>& poin
   const double f_mean = (K0(0, 0) + K0(1, 1) + K1(0, 0) + K1(1, 1)) / 4.0;
   const double threshold = options.ransac.max_error / f_mean;
 
-  cv::Mat pts0(n, 2, CV_64F), pts1(n, 2, CV_64F);
-  for (int i = 0; i < n; ++i) {
-    pts0.at<double>(i, 0) = (points0[i].x() - K0(0, 2)) / K0(0, 0);
-    pts0.at<double>(i, 1) = (points0[i].y() - K0(1, 2)) / K0(1, 1);
-    pts1.at<double>(i, 0) = (points1[i].x() - K1(0, 2)) / K1(0, 0);
-    pts1.at<double>(i, 1) = (points1[i].y() - K1(1, 2)) / K1(1, 1);
-  }
+  const cv::Mat pts0 = NormalizedPoints(points0, K0);
+  const cv::Mat pts1 = NormalizedPoints(points1, K1);
   if (!cv::checkRange(pts0) || !cv::checkRange(pts1)) {
     report.failure = "non-finite point";
     return report;

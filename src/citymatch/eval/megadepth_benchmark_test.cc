@@ -280,7 +280,7 @@ const std::vector<PairMatches>& TempleMatches() {
 // Dumps the temple matches for scripts/fixtures/megadepth_reference.py to
 // $CITYMATCH_MEGADEPTH_DUMP (or a temporary file) and checks the dump reads
 // back with the pairs and match counts the committed reference saw:
-// CITYMATCH_MEGADEPTH_DUMP=/tmp/temple_matches.json ./citymatch_tests
+// CITYMATCH_MEGADEPTH_DUMP=temple_matches.json ./citymatch_tests
 //   --gtest_filter=MegaDepthParity.DumpTempleMatches
 TEST(MegaDepthParity, DumpTempleMatches) {
   const char* env = std::getenv("CITYMATCH_MEGADEPTH_DUMP");
