@@ -6,9 +6,8 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
-#include <string>
-
 #include <nlohmann/json.hpp>
+#include <string>
 
 #include "citymatch/core/file_util.h"
 
@@ -80,13 +79,13 @@ TEST(Cli, SetOptionIsValidatedAgainstTheMethod) {
   r = RunCitymatch("eval tum --data " + data +
                    " --pairs pairs_offline.txt --method sift+flann --set matcher.x=1");
   EXPECT_NE(r.exit_code, 0);
-  EXPECT_NE(r.output.find("sift+flann has no setting 'matcher.x'"), std::string::npos)
-      << r.output;
+  EXPECT_NE(r.output.find("sift+flann has no setting 'matcher.x'"), std::string::npos) << r.output;
 }
 
 TEST(Cli, UnknownMethodAndMissingDataFail) {
   const std::string data = kShared + "/data/tum_facade";
-  RunResult r = RunCitymatch("eval tum --data " + data + " --pairs pairs_offline.txt --method nope");
+  RunResult r =
+      RunCitymatch("eval tum --data " + data + " --pairs pairs_offline.txt --method nope");
   EXPECT_NE(r.exit_code, 0);
   EXPECT_NE(r.output.find("unknown method 'nope'"), std::string::npos) << r.output;
   r = RunCitymatch("eval tum --data /nonexistent/dir --method oracle");
@@ -118,7 +117,8 @@ TEST(Cli, MalformedTextureCoordsNamesFile) {
     out << "{\n  \"a.jpg\": {\"st\": \"0 0 1 0 1 1\", \"xyz\": \"0 0 0 1 0 0\"\n";  // truncated
   }
   fs::copy(src + "/pairs_offline.txt", dir + "/pairs.txt");
-  const RunResult r = RunCitymatch("eval tum --data " + dir + " --method oracle --out " + dir + "/out");
+  const RunResult r =
+      RunCitymatch("eval tum --data " + dir + " --method oracle --out " + dir + "/out");
   EXPECT_NE(r.exit_code, 0);
   EXPECT_NE(r.output.find("texture_coords.json"), std::string::npos) << r.output;
 }
@@ -137,8 +137,8 @@ namespace {
 
 TEST(Cli, EvalHPatchesWithPicturesThenCompare) {
   const std::string out = TempDir("hp_orb");
-  RunResult r = RunCitymatch("eval hpatches --data " + kShared + "/data/hpatches --method orb+nn --out " +
-                             out + " --viz 2 --jobs 2");
+  RunResult r = RunCitymatch("eval hpatches --data " + kShared +
+                             "/data/hpatches --method orb+nn --out " + out + " --viz 2 --jobs 2");
   ASSERT_EQ(r.exit_code, 0) << r.output;
   for (const char* f : {"summary.json", "pairs.jsonl", "error_curve.png", "viz/pair_0000.png",
                         "viz/pair_0001.png"}) {
@@ -176,10 +176,10 @@ TEST(Cli, EvalTumXFeatLighterGlueMarksReconstructedWeights) {
     }
   }
   const std::string out = TempDir("tum_xfeat_lg");
-  const RunResult r = RunCitymatch("--weights-dir " + kShared + "/weights eval tum --data " +
-                                   kShared + "/data/tum_facade --pairs pairs_offline.txt " +
-                                   "--method xfeat+lighterglue --max-pairs 2 --cache-dir '' --out " +
-                                   out);
+  const RunResult r =
+      RunCitymatch("--weights-dir " + kShared + "/weights eval tum --data " + kShared +
+                   "/data/tum_facade --pairs pairs_offline.txt " +
+                   "--method xfeat+lighterglue --max-pairs 2 --cache-dir '' --out " + out);
   ASSERT_EQ(r.exit_code, 0) << r.output;
   const nlohmann::json s = nlohmann::json::parse(ReadFile(out + "/summary.json"));
   EXPECT_EQ(s["method"], "xfeat+lighterglue");

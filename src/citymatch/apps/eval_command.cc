@@ -111,8 +111,7 @@ void AddHPatchesCommand(CLI::App* eval, CommandList* commands) {
   HPatchesEvalOptions& o = s->options;
   CLI::App* cmd = eval->add_subcommand(
       "hpatches", "HPatches homographies with the glue-factory protocol (PROTOCOLS.md)");
-  AddCommonOptions(cmd, Benchmark::kHpatches,
-                   "folder holding hpatches-sequences-release/ (or it)",
+  AddCommonOptions(cmd, Benchmark::kHpatches, "folder holding hpatches-sequences-release/ (or it)",
                    "short side in px (0: original size; default: 480, the protocol's)", s.get());
   cmd->add_option("--subset", o.subset, "i (illumination) or v (viewpoint); default both")
       ->check(CLI::IsMember({"", "i", "v"}));
@@ -145,8 +144,7 @@ void AddMegaDepthCommand(CLI::App* eval, CommandList* commands) {
   AddEstimatorOption(cmd, &o.estimator, "opencv (RANSAC, reference) or magsac");
   commands->push_back({cmd, [s] {
                          return RunEvalCommand<MegaDepthEvalOptions>(
-                             Benchmark::kMegadepth1500, *s, RunMegaDepthEval,
-                             FormatMegaDepthTable);
+                             Benchmark::kMegadepth1500, *s, RunMegaDepthEval, FormatMegaDepthTable);
                        }});
 }
 

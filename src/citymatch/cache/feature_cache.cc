@@ -112,8 +112,8 @@ bool DecodeFeatures(const std::string& bytes, Features* f, double* extract_secon
   }
   uint8_t binary;
   int32_t w, h;
-  if (!r.Get(&binary) || !r.Get(&w) || !r.Get(&h) || !r.Get(&out.scale_x) ||
-      !r.Get(&out.scale_y) || !r.Get(extract_seconds)) {
+  if (!r.Get(&binary) || !r.Get(&w) || !r.Get(&h) || !r.Get(&out.scale_x) || !r.Get(&out.scale_y) ||
+      !r.Get(extract_seconds)) {
     return false;
   }
   if (r.pos() != payload.size()) return false;
@@ -129,8 +129,9 @@ FeatureCache::FeatureCache(std::string dir, std::string method_config)
   if (!dir_.empty()) CreateDirectories(dir_);
 }
 
-std::shared_ptr<const FeatureCache::Entry> FeatureCache::Get(
-    const std::string& image_path, const std::function<cv::Mat()>& load, const Method& method) {
+std::shared_ptr<const FeatureCache::Entry> FeatureCache::Get(const std::string& image_path,
+                                                             const std::function<cv::Mat()>& load,
+                                                             const Method& method) {
   std::promise<std::shared_ptr<const Entry>> promise;
   std::shared_future<std::shared_ptr<const Entry>> future;
   bool owner = false;
@@ -267,8 +268,10 @@ PairMatches MatchImagePair(const Method& method, FeatureCache& cache, const std:
     pm.height1 = rgb1.rows;
     return pm;
   }
-  const auto f0 = cache.Get(path0, [&] { return LoadImageRGB(path0); }, method);
-  const auto f1 = cache.Get(path1, [&] { return LoadImageRGB(path1); }, method);
+  const auto f0 = cache.Get(
+      path0, [&] { return LoadImageRGB(path0); }, method);
+  const auto f1 = cache.Get(
+      path1, [&] { return LoadImageRGB(path1); }, method);
   const auto m = cache.GetMatches(*f0, *f1, method);
   pm.matches = m->matches;
   pm.match_seconds = m->match_seconds;

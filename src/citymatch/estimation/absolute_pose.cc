@@ -41,8 +41,8 @@ CenteredProblem Center(const std::vector<Eigen::Vector2d>& points2d,
 }
 
 // solvePnPRansac (or its USAC form); false with `failure` set when no pose.
-bool RunOpenCv(const CenteredProblem& p, const RansacOptions& ransac, cv::Mat* rvec,
-               cv::Mat* tvec, std::vector<int>* inliers, std::string* failure) {
+bool RunOpenCv(const CenteredProblem& p, const RansacOptions& ransac, cv::Mat* rvec, cv::Mat* tvec,
+               std::vector<int>* inliers, std::string* failure) {
   bool ok = false;
   try {
     if (ransac.estimator == RobustEstimator::kRansac) {
@@ -78,8 +78,7 @@ bool RunOpenCv(const CenteredProblem& p, const RansacOptions& ransac, cv::Mat* r
 }
 
 // Correspondences within the threshold and in front of the camera.
-int CountInliers(const CenteredProblem& p, const cv::Mat& rv, const cv::Mat& tv,
-                 double threshold) {
+int CountInliers(const CenteredProblem& p, const cv::Mat& rv, const cv::Mat& tv, double threshold) {
   std::vector<cv::Point2d> projected;
   cv::projectPoints(p.object, rv, tv, p.K, p.dist, projected);
   cv::Mat r_mat;
@@ -241,7 +240,8 @@ RobustAbsolutePoseReport EstimateAbsolutePoseRobust(const std::vector<Eigen::Vec
                                                     const std::vector<int>& groups,
                                                     const Camera& camera,
                                                     const RobustAbsolutePoseOptions& options) {
-  if (groups.size() != points2d.size()) ThrowError("EstimateAbsolutePoseRobust: one group per point");
+  if (groups.size() != points2d.size())
+    ThrowError("EstimateAbsolutePoseRobust: one group per point");
   RobustAbsolutePoseReport out;
   const AbsolutePoseReport est = EstimateAbsolutePose(points2d, points3d, camera, options.pnp);
   if (!est.success) {

@@ -10,7 +10,6 @@
 namespace citymatch {
 namespace {
 
-
 HomographyReport Failure(size_t n, const std::string& why) {
   HomographyReport r;
   r.failure = why;
@@ -83,8 +82,8 @@ HomographyReport EstimateHomographyRobust(const std::vector<Eigen::Vector2d>& po
                                           const std::vector<Eigen::Vector2d>& points1,
                                           const HomographyOptions& options) {
   CheckRansacOptions(options.ransac, "homography");
-  const int method = options.ransac.estimator == RobustEstimator::kMagsac ? cv::USAC_MAGSAC
-                                                                          : cv::RANSAC;
+  const int method =
+      options.ransac.estimator == RobustEstimator::kMagsac ? cv::USAC_MAGSAC : cv::RANSAC;
   const size_t n = points0.size();
   if (points1.size() != n) return Failure(n, "point sets differ in count");
   if (n < 4) return Failure(n, "fewer than 4 correspondences");

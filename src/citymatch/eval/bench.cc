@@ -174,7 +174,8 @@ BenchMatchResult BenchMatch(const BenchMatchOptions& options) {
     r.image0 = scene->facade();
     r.image1 = scene->camera();
   }
-  r.size = options.size < 0 ? ReferenceResize(options.method, Benchmark::kMegadepth1500) : options.size;
+  r.size =
+      options.size < 0 ? ReferenceResize(options.method, Benchmark::kMegadepth1500) : options.size;
   const cv::Mat rgb0 = LoadImageRGB(r.image0), rgb1 = LoadImageRGB(r.image1);
   r.width0 = rgb0.cols;
   r.height0 = rgb0.rows;

@@ -30,7 +30,7 @@ struct EvalOptions {
   bool overwrite = false;  // recompute pairs stored in out_dir
   std::string cache_dir;   // on-disk feature/match cache; empty: memory only
   bool progress = true;
-  int viz_pairs = 0;       // match pictures of the first N pairs (EvalResult::pictures)
+  int viz_pairs = 0;  // match pictures of the first N pairs (EvalResult::pictures)
 };
 
 // What a protocol's EvaluatePair / Picture use to match a pair: the run's
@@ -50,8 +50,8 @@ class MatchContext {
 };
 
 struct ProtocolSummary {
-  nlohmann::json summary;               // the protocol's metrics and settings
-  std::vector<nlohmann::json> pairs;    // the lines of pairs.jsonl
+  nlohmann::json summary;             // the protocol's metrics and settings
+  std::vector<nlohmann::json> pairs;  // the lines of pairs.jsonl
 };
 
 class Protocol {

@@ -9,13 +9,13 @@
 
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
+#include "citymatch/core/hash.h"
 #include "citymatch/core/timer.h"
 #include "citymatch/datasets/hpatches.h"
 #include "citymatch/estimation/homography.h"
 #include "citymatch/eval/metrics.h"
-#include "citymatch/eval/text_table.h"
-#include "citymatch/core/hash.h"
 #include "citymatch/eval/record_util.h"
+#include "citymatch/eval/text_table.h"
 #include "citymatch/image/image.h"
 
 namespace citymatch {
@@ -25,7 +25,6 @@ using nlohmann::json;
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 const std::vector<double> kAucThresholds = {1, 3, 5};
-
 
 }  // namespace
 
@@ -96,9 +95,9 @@ json EvaluateHPatchesPair(const PairMatches& pm, const Eigen::Matrix3d& query_fr
     ho.ransac.max_error = th;
     const HomographyReport r = EstimateHomographyRobust(pts0, pts1, ho);
     json t;
-    t["H_error_ransac"] =
-        FiniteOrNull(r.success ? HomographyCornerError(r.image1_from_image0, h_gt, resized_w0, resized_h0)
-                         : kInf);
+    t["H_error_ransac"] = FiniteOrNull(
+        r.success ? HomographyCornerError(r.image1_from_image0, h_gt, resized_w0, resized_h0)
+                  : kInf);
     t["ransac_inl"] = r.num_inliers;
     t["ransac_inl%"] = static_cast<double>(r.num_inliers) / std::max<size_t>(pm.matches.size(), 1);
     t["ransac_success"] = r.success;
@@ -259,8 +258,8 @@ class HPatchesProtocol : public Protocol {
     rec["name"] = pair.name();
     rec["sequence"] = pair.sequence;
     rec["query"] = pair.query;
-    rec.update(EvaluateHPatchesPair(pm, pair.query_from_reference, pm.width0, pm.height0,
-                                    pair_options_));
+    rec.update(
+        EvaluateHPatchesPair(pm, pair.query_from_reference, pm.width0, pm.height0, pair_options_));
     return rec;
   }
 

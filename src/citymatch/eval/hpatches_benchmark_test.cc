@@ -258,9 +258,8 @@ TEST(HPatchesBenchmark, DumpGraffitiMatchesForReference) {
   for (size_t i = 0; i < back.size(); ++i) {
     EXPECT_EQ(back[i]["name"], ref["pairs"][i]["name"]);
     EXPECT_EQ(back[i]["matches"].size(), ref["pairs"][i]["num_matches"].get<size_t>());
-    EXPECT_DOUBLE_EQ(
-        (back[i]["keypoints0"].size() + back[i]["keypoints1"].size()) / 2.0,
-        ref["pairs"][i]["num_keypoints"].get<double>());
+    EXPECT_DOUBLE_EQ((back[i]["keypoints0"].size() + back[i]["keypoints1"].size()) / 2.0,
+                     ref["pairs"][i]["num_keypoints"].get<double>());
   }
   // Our own evaluation beside it, for the parity report.
   HPatchesEvalOptions o = GraffitiOptions();

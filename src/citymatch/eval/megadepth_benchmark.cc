@@ -9,14 +9,14 @@
 
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
+#include "citymatch/core/hash.h"
 #include "citymatch/core/timer.h"
 #include "citymatch/datasets/calibrated_pairs.h"
 #include "citymatch/estimation/relative_pose.h"
-#include "citymatch/geometry/epipolar.h"
 #include "citymatch/eval/metrics.h"
-#include "citymatch/eval/text_table.h"
-#include "citymatch/core/hash.h"
 #include "citymatch/eval/record_util.h"
+#include "citymatch/eval/text_table.h"
+#include "citymatch/geometry/epipolar.h"
 #include "citymatch/image/image.h"
 
 namespace citymatch {
@@ -28,7 +28,6 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 const std::vector<double> kEpiThresholds = {1e-4, 5e-4, 1e-3};
 const std::vector<std::string> kEpiKeys = {"epi_prec@1e-4", "epi_prec@5e-4", "epi_prec@1e-3"};
 const std::vector<double> kAucThresholds = {5, 10, 20};
-
 
 json MatrixJson(const Eigen::Matrix3d& m) {
   return {m(0, 0), m(0, 1), m(0, 2), m(1, 0), m(1, 1), m(1, 2), m(2, 0), m(2, 1), m(2, 2)};
@@ -247,8 +246,8 @@ class MegaDepthProtocol : public Protocol {
         matcher.Match(dataset_.ImagePath(pair.name0), dataset_.ImagePath(pair.name1));
     json rec;
     try {
-      rec = EvaluateMegaDepthPair(pm, pair.K0, pair.K1, pair.cam1_from_cam0, thresholds_,
-                                  estimator_);
+      rec =
+          EvaluateMegaDepthPair(pm, pair.K0, pair.K1, pair.cam1_from_cam0, thresholds_, estimator_);
     } catch (const Error& e) {
       ThrowInputError(dataset_.pairs_file, pair.line, e.what());
     }

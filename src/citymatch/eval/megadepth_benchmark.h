@@ -20,8 +20,8 @@ namespace citymatch {
 // images become 1600x1200), and so does this benchmark.
 struct MegaDepthEvalOptions : EvalOptions {
   std::string pairs = "pairs_calibrated.txt";  // relative to data_dir unless absolute
-  double ransac_th = -1.0;           // px; -1: sweep RelativePoseSweepThresholds()
-  std::string estimator = "opencv";  // "opencv" (RANSAC) or "magsac"
+  double ransac_th = -1.0;                     // px; -1: sweep RelativePoseSweepThresholds()
+  std::string estimator = "opencv";            // "opencv" (RANSAC) or "magsac"
 };
 
 // Evaluates one pair (pure; thread-safe). `pm` holds original-resolution
@@ -47,7 +47,6 @@ nlohmann::json EvaluateMegaDepthPair(const PairMatches& pm, const Eigen::Matrix3
 // With several thresholds, `sweep_rel_pose_error_mAA` lists each mAA.
 nlohmann::json SummarizeMegaDepth(const std::vector<nlohmann::json>& records,
                                   const std::vector<double>& thresholds);
-
 
 // Runs the benchmark with RunEval (pictures: the essential-matrix inliers
 // at the reported threshold in green).

@@ -1,5 +1,4 @@
 #include "citymatch/eval/megadepth_benchmark.h"
-#include "citymatch/eval/record_util.h"
 
 #include <gtest/gtest.h>
 #include <unistd.h>
@@ -16,6 +15,7 @@
 #include "citymatch/datasets/calibrated_pairs.h"
 #include "citymatch/estimation/relative_pose.h"
 #include "citymatch/eval/metrics.h"
+#include "citymatch/eval/record_util.h"
 #include "citymatch/image/image.h"
 
 namespace citymatch {
@@ -116,7 +116,8 @@ TEST(EvaluateMegaDepthPair, ExactMatchesGiveZeroErrorsAtEveryThreshold) {
   Eigen::Matrix3d K0, K1;
   Rigid3d pose;
   const PairMatches pm = SyntheticPair(80, &K0, &K1, &pose, /*scale=*/1.0);
-  const json rec = EvaluateMegaDepthPair(pm, K0, K1, pose, RelativePoseSweepThresholds(), RobustEstimator::kRansac);
+  const json rec = EvaluateMegaDepthPair(pm, K0, K1, pose, RelativePoseSweepThresholds(),
+                                         RobustEstimator::kRansac);
   EXPECT_EQ(rec["num_matches"], 80);
   EXPECT_DOUBLE_EQ(rec["num_keypoints"].get<double>(), 80.5);
   EXPECT_DOUBLE_EQ(rec["epi_prec@1e-4"].get<double>(), 1.0);
@@ -266,7 +267,8 @@ MegaDepthEvalOptions WithResize(int resize) {
 const std::vector<PairMatches>& TempleMatches() {
   static const std::vector<PairMatches> kMatches = [] {
     const CalibratedPairsDataset d = LoadCalibratedPairs(kTempleRoot);
-    const std::unique_ptr<Method> method = CreateMethod("sift+flann", EvalMethodOptions(WithResize(1600), Benchmark::kMegadepth1500));
+    const std::unique_ptr<Method> method =
+        CreateMethod("sift+flann", EvalMethodOptions(WithResize(1600), Benchmark::kMegadepth1500));
     FeatureCache cache("", "test");
     std::vector<PairMatches> out;
     for (const CalibratedPair& p : d.pairs) {
@@ -325,8 +327,7 @@ TEST(MegaDepthParity, DumpTempleMatches) {
   const json ref = json::parse(ReadFile(kReferenceFixture));
   ASSERT_EQ(back["pairs"].size(), ref["pairs"].size());
   for (size_t i = 0; i < back["pairs"].size(); ++i) {
-    EXPECT_EQ(back["pairs"][i]["matches"].size(),
-              ref["pairs"][i]["num_matches"].get<size_t>())
+    EXPECT_EQ(back["pairs"][i]["matches"].size(), ref["pairs"][i]["num_matches"].get<size_t>())
         << i;
   }
 }
@@ -343,8 +344,8 @@ TEST(MegaDepthParity, TempleSummaryMatchesGlueFactory) {
   Timer timer;
   for (size_t i = 0; i < all.size(); ++i) {
     const CalibratedPair& p = d.pairs[i];
-    records.push_back(
-        EvaluateMegaDepthPair(all[i], p.K0, p.K1, p.cam1_from_cam0, thresholds, RobustEstimator::kRansac));
+    records.push_back(EvaluateMegaDepthPair(all[i], p.K0, p.K1, p.cam1_from_cam0, thresholds,
+                                            RobustEstimator::kRansac));
     const json& rp = ref["pairs"][i];
     const json& rec = records.back();
     ASSERT_EQ(rp["name0"], p.name0);
@@ -410,7 +411,8 @@ TEST(MegaDepthParity, TempleSummaryMatchesGlueFactory) {
 TEST(MegaDepthParity, TemplePairOneGroundTruthExplainsSiftMatches) {
   const CalibratedPairsDataset d = LoadCalibratedPairs(kTempleRoot);
   const CalibratedPair& p = d.pairs[0];
-  const std::unique_ptr<Method> method = CreateMethod("sift+flann", EvalMethodOptions(WithResize(0), Benchmark::kMegadepth1500));
+  const std::unique_ptr<Method> method =
+      CreateMethod("sift+flann", EvalMethodOptions(WithResize(0), Benchmark::kMegadepth1500));
   const PairMatches pm = method->MatchPair(LoadImageRGB(d.ImagePath(p.name0)),
                                            LoadImageRGB(d.ImagePath(p.name1)), nullptr);
   auto median_px = [&](const Rigid3d& pose) {
@@ -460,7 +462,7 @@ TEST(RunMegaDepthEval, JobsDoNotChangeRecordsAndOutputsAreWritten) {
   }
   EXPECT_EQ(one.summary["rel_pose_error@5deg"], two.summary["rel_pose_error@5deg"]);
   EXPECT_EQ(two.summary["method"], "sift+flann");
-  EXPECT_EQ(two.summary["estimator"], RobustEstimator::kRansac);
+  EXPECT_EQ(two.summary["estimator"], "opencv");
   EXPECT_DOUBLE_EQ(two.summary["ransac_th"].get<double>(), -1.0);
   const json written = json::parse(ReadFile(JoinPath(o.out_dir, "summary.json")));
   EXPECT_EQ(written["num_pairs"], 4);

@@ -26,8 +26,8 @@ std::vector<double> ErrorAuc(const std::vector<double>& errors,
     }
     // Points (0,0), (e_0, 1/N), ..., (e_{k-1}, k/N) for the k errors < t,
     // then (t, k/N).
-    const size_t k = static_cast<size_t>(std::lower_bound(sorted.begin(), sorted.end(), t) -
-                                         sorted.begin());
+    const size_t k =
+        static_cast<size_t>(std::lower_bound(sorted.begin(), sorted.end(), t) - sorted.begin());
     double area = 0.0, prev_e = 0.0, prev_r = 0.0;
     for (size_t i = 0; i < k; ++i) {
       const double r = static_cast<double>(i + 1) / n;
@@ -43,8 +43,8 @@ std::vector<double> ErrorAuc(const std::vector<double>& errors,
 
 double FractionBelow(const std::vector<double>& values, double threshold) {
   if (values.empty()) return 0.0;
-  const auto count = std::count_if(values.begin(), values.end(),
-                                   [threshold](double v) { return v < threshold; });
+  const auto count =
+      std::count_if(values.begin(), values.end(), [threshold](double v) { return v < threshold; });
   return static_cast<double>(count) / values.size();
 }
 

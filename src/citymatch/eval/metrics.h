@@ -29,9 +29,9 @@ double ReprojectionError(const Camera& camera, const Rigid3d& cam_from_world,
 
 // Absolute pose errors of an estimate against the ground truth.
 struct AbsolutePoseErrors {
-  double rotation_deg;   // arccos((tr(R_est^T R_gt) - 1) / 2)
-  double translation;    // reference: |t_est_centered - (t_gt + R_gt o)|
-  double center;         // |C_est - C_gt| in world units
+  double rotation_deg;  // arccos((tr(R_est^T R_gt) - 1) / 2)
+  double translation;   // reference: |t_est_centered - (t_gt + R_gt o)|
+  double center;        // |C_est - C_gt| in world units
 };
 // `origin` is the centring offset o the estimator used and
 // `translation_centered` its translation in the centred frame.

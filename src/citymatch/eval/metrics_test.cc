@@ -61,8 +61,7 @@ TEST(Metrics, ReferenceTranslationErrorMixesRotationAndCenterErrorDoesNot) {
   const Rigid3d gt(r_gt, -(r_gt * c));
   // Same centre, rotated by 1 degree: centre error 0, reference translation
   // error = |(R_est - R_gt)(o - C)|: the rotation error times the lever arm.
-  const Eigen::Matrix3d r_est =
-      RotationFromAngleAxis(Eigen::Vector3d(0, 0, M_PI / 180.0)) * r_gt;
+  const Eigen::Matrix3d r_est = RotationFromAngleAxis(Eigen::Vector3d(0, 0, M_PI / 180.0)) * r_gt;
   const Rigid3d est(r_est, -(r_est * c));
   const Eigen::Vector3d origin = c + Eigen::Vector3d(30, 40, 0);  // 50 m away
   const Eigen::Vector3d t_centered = est.translation + r_est * origin;

@@ -47,7 +47,8 @@ std::vector<nlohmann::json> RunPairs(int n, const std::function<nlohmann::json(i
             " pairs already evaluated");
   }
 
-  int jobs = options.jobs > 0 ? options.jobs : static_cast<int>(std::thread::hardware_concurrency());
+  int jobs =
+      options.jobs > 0 ? options.jobs : static_cast<int>(std::thread::hardware_concurrency());
   jobs = std::max(1, std::min(jobs, n - reused));
 
   std::mutex mutex;

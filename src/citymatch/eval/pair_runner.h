@@ -10,8 +10,8 @@
 namespace citymatch {
 
 struct PairRunnerOptions {
-  std::string label;       // progress label, e.g. "eval hpatches sift+flann"
-  std::string out_dir;     // empty: nothing stored, no resume
+  std::string label;    // progress label, e.g. "eval hpatches sift+flann"
+  std::string out_dir;  // empty: nothing stored, no resume
   // Identifies everything that determines a record (benchmark, method and
   // its options, estimator, thresholds, dataset file list). Stored records
   // of another configuration are never reused.
@@ -36,7 +36,7 @@ std::vector<nlohmann::json> RunPairs(int n, const std::function<nlohmann::json(i
 struct PairPicture {
   std::string image0, image1;  // full paths
   PairMatches matches;
-  std::vector<bool> inlier;    // per match
+  std::vector<bool> inlier;  // per match
   std::string title;
   std::string metric;
 };

@@ -29,11 +29,10 @@ const std::vector<double> kTranslationThresholds = {0.5, 1, 5};
 
 const std::vector<std::string>& TumSummaryKeys() {
   static const std::vector<std::string> kKeys = {
-      "method",          "num_pairs",      "ransac_th",       "mprec@5px",
-      "mprec@10px",      "mprec@30px",     "auc_R@1deg",      "auc_R@3deg",
-      "auc_R@10deg",     "auc_t@0.5m",     "auc_t@1m",        "auc_t@5m",
-      "auc_center@0.5m", "auc_center@1m",  "auc_center@5m",   "ransac_success",
-      "mransac_inl",     "mransac_inl%",   "mnum_keypoints",  "mnum_matches",
+      "method",         "num_pairs",   "ransac_th",       "mprec@5px",      "mprec@10px",
+      "mprec@30px",     "auc_R@1deg",  "auc_R@3deg",      "auc_R@10deg",    "auc_t@0.5m",
+      "auc_t@1m",       "auc_t@5m",    "auc_center@0.5m", "auc_center@1m",  "auc_center@5m",
+      "ransac_success", "mransac_inl", "mransac_inl%",    "mnum_keypoints", "mnum_matches",
       "time_per_pair_s"};
   return kKeys;
 }

@@ -14,9 +14,9 @@ struct TumEvalOptions : EvalOptions {
   double ransac_th = 10.0;          // -1: sweep AbsolutePoseSweepThresholds()
   bool refine = false;              // LM refinement of the PnP inliers
   int pnp_iterations = 100;
-  std::string mapping = "seed";     // texture pixel -> world: "seed" or "affine"
-  bool skip_missing_images = false; // skip pairs whose camera image is absent (and say so)
-  std::string estimator = "opencv"; // PnP: "opencv" (reference) or "magsac"
+  std::string mapping = "seed";      // texture pixel -> world: "seed" or "affine"
+  bool skip_missing_images = false;  // skip pairs whose camera image is absent (and say so)
+  std::string estimator = "opencv";  // PnP: "opencv" (reference) or "magsac"
 };
 
 // Evaluates a method on camera-to-texture pairs with RunEval.

@@ -108,8 +108,8 @@ TEST(SuperPoint, ParityWithSyntheticWeights) {
   const Fixture ref = LoadFixture("superpoint_synth");
   for (bool cl : {true, false}) {
     SuperPoint sp(w, SpOptions(conf, cl));
-    ExpectParity(sp.Extract(gray), ref, std::string("superpoint synth channels_last=") +
-                                            (cl ? "1" : "0"));
+    ExpectParity(sp.Extract(gray), ref,
+                 std::string("superpoint synth channels_last=") + (cl ? "1" : "0"));
   }
 }
 
@@ -122,8 +122,7 @@ TEST(SuperPoint, ParityWithApproxWeights) {
     const Fixture ref = LoadFixture(name);
     for (bool cl : {true, false}) {
       SuperPoint sp(w, SpOptions(configs[name], cl));
-      ExpectParity(sp.Extract(gray), ref,
-                   std::string(name) + " channels_last=" + (cl ? "1" : "0"));
+      ExpectParity(sp.Extract(gray), ref, std::string(name) + " channels_last=" + (cl ? "1" : "0"));
     }
   }
 }
@@ -141,8 +140,8 @@ TEST(Disk, ParityWithSyntheticWeights) {
     o.detection_threshold = conf["detection_threshold"].get<float>();
     o.channels_last = cl;
     Disk disk(w, o);
-    ExpectParity(disk.Extract(rgb), ref, std::string("disk synth channels_last=") +
-                                             (cl ? "1" : "0"));
+    ExpectParity(disk.Extract(rgb), ref,
+                 std::string("disk synth channels_last=") + (cl ? "1" : "0"));
   }
   // The official file nests the state dict under "extractor".
   StateDict nested;
@@ -178,7 +177,6 @@ TEST(Disk, FewDetectionsFollowKornia) {
   const Features f = Disk(w, many).Extract(rgb);
   EXPECT_EQ(f.size() + 1, every.size());
 }
-
 
 }  // namespace
 }  // namespace citymatch

@@ -2,18 +2,18 @@
 
 #include <Eigen/Dense>
 #include <algorithm>
-#include <map>
 #include <cmath>
 #include <cstdio>
+#include <map>
 #include <opencv2/calib3d.hpp>
 
+#include "citymatch/cache/feature_cache.h"
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
 #include "citymatch/core/log.h"
 #include "citymatch/core/timer.h"
 #include "citymatch/estimation/absolute_pose.h"
 #include "citymatch/estimation/absolute_pose_covariance.h"
-#include "citymatch/cache/feature_cache.h"
 #include "citymatch/geometry/polygon.h"
 #include "citymatch/image/image.h"
 #include "citymatch/viz/match_image.h"
@@ -105,9 +105,10 @@ std::string QualityFailure(const std::vector<Eigen::Vector2d>& p2,
       std::max(0.0, Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(spread).eigenvalues()(0)));
   const double diag = std::hypot(camera.width, camera.height);
   if (minor < options.min_inlier_spread * diag) {
-    return Fmt("degenerate geometry: inliers span %.1f px across (need %.1f px); "
-               "they lie on a line or in a tiny region",
-               minor, options.min_inlier_spread * diag);
+    return Fmt(
+        "degenerate geometry: inliers span %.1f px across (need %.1f px); "
+        "they lie on a line or in a tiny region",
+        minor, options.min_inlier_spread * diag);
   }
   *covariance = EstimatePoseCovariance(p2, p3, camera, pose);
   const PoseCovarianceReport& cov = *covariance;
@@ -291,7 +292,8 @@ class FacadeMatcher {
       ThrowError("localize: method " + options.method + " needs ground truth (test use only)");
     }
     if (method_->sparse()) {
-      camera_features_ = cache_.Get(options.image_path, [&] { return image_; }, *method_);
+      camera_features_ = cache_.Get(
+          options.image_path, [&] { return image_; }, *method_);
       seconds_extract += camera_features_->extract_seconds;
     }
   }
@@ -299,8 +301,7 @@ class FacadeMatcher {
   // The matches of facade `name` (all of them, for the picture); appends the
   // verified ones to `pool` with facade index `index`; returns how many lay
   // inside the polygon.
-  int MatchFacade(const std::string& name, int index, PairMatches* pm,
-                  PooledCorrespondences* pool);
+  int MatchFacade(const std::string& name, int index, PairMatches* pm, PooledCorrespondences* pool);
 
   double seconds_extract = 0.0, seconds_match = 0.0;
 
@@ -322,7 +323,8 @@ PairMatches FacadeMatcher::MatchTexture(const std::string& name, const cv::Mat& 
   const std::string tex_path = facades_.ImagePath(name);
   PairMatches pm;
   if (method_->sparse()) {
-    const auto tf = cache_.Get(tex_path, [&] { return texture; }, *method_);
+    const auto tf = cache_.Get(
+        tex_path, [&] { return texture; }, *method_);
     seconds_extract += tf->extract_seconds;
     Timer mt;
     pm.matches = method_->MatchFeatures(tf->features, camera_features_->features);
@@ -352,8 +354,8 @@ std::vector<uchar> FacadeMatcher::Verify(const std::vector<cv::Point2d>& src,
     return keep;
   }
   cv::Mat mask;
-  const cv::Mat h = cv::findHomography(src, dst, cv::RANSAC, options_.homography_threshold_px,
-                                       mask, 10000, 0.9999);
+  const cv::Mat h = cv::findHomography(src, dst, cv::RANSAC, options_.homography_threshold_px, mask,
+                                       10000, 0.9999);
   if (h.empty() || cv::countNonZero(mask) < options_.min_facade_inliers) {
     keep.assign(src.size(), 0);
     return keep;
@@ -420,9 +422,9 @@ void WritePicture(const LocalizeOptions& options, const FacadeSet& facades, cons
   }
   DrawMatchesOptions dm;
   dm.title = options.method + " | " + candidates.names[best];
-  dm.metric = result.success ? Fmt("localized, %.0f inliers, rmse %.2f px", result.num_inliers,
-                                   result.rmse_px)
-                             : "failed: " + result.reason;
+  dm.metric = result.success
+                  ? Fmt("localized, %.0f inliers, rmse %.2f px", result.num_inliers, result.rmse_px)
+                  : "failed: " + result.reason;
   WriteImageRGB(options.viz_file,
                 DrawMatches(tex, image, pm.keypoints0, pm.keypoints1, pm.matches, flags, dm));
 }

@@ -102,8 +102,8 @@ ExtractorSpec ClassicalExtractor(const std::string& kind, const std::string& des
   spec.description = description;
   spec.options = OptionsFactory<ClassicalExtractorOptions>(bind, CheckClassical);
   spec.create = [kind](const ComponentOptions& o, const ComponentContext& c) {
-    return std::make_unique<ClassicalFeatureExtractor>(
-        kind, OptionsAs<ClassicalExtractorOptions>(o), c);
+    return std::make_unique<ClassicalFeatureExtractor>(kind,
+                                                       OptionsAs<ClassicalExtractorOptions>(o), c);
   };
   return spec;
 }
@@ -111,7 +111,8 @@ ExtractorSpec ClassicalExtractor(const std::string& kind, const std::string& des
 }  // namespace
 
 void RegisterClassicalComponents() {
-  RegisterExtractor(ClassicalExtractor("sift", "OpenCV SIFT (glue-factory's configuration)", BindSift));
+  RegisterExtractor(
+      ClassicalExtractor("sift", "OpenCV SIFT (glue-factory's configuration)", BindSift));
   RegisterExtractor(ClassicalExtractor("orb", "OpenCV ORB", BindBudget));
   RegisterExtractor(ClassicalExtractor("akaze", "OpenCV AKAZE (the strongest kept)", BindBudget));
 

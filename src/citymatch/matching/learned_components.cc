@@ -8,6 +8,8 @@
 // with the image size, so they are handed the keypoints in the frame of the
 // resized image the extractor saw, with that image's size, exactly as in
 // glue-factory.
+#include "citymatch/matching/learned_components.h"
+
 #include <atomic>
 #include <cmath>
 
@@ -19,7 +21,6 @@
 #include "citymatch/features/superpoint.h"
 #include "citymatch/features/xfeat.h"
 #include "citymatch/image/image.h"
-#include "citymatch/matching/learned_components.h"
 #include "citymatch/matching/lightglue.h"
 #include "citymatch/matching/loftr.h"
 #include "citymatch/matching/nn_matcher.h"
@@ -53,7 +54,8 @@ ParameterShapes ShapesOf(const std::string& name) {
 // UseSyntheticWeightsWhenMissing) stand-ins with the official shapes.
 StateDict LoadWeights(const std::string& name) {
   if (g_synthetic_when_missing && !WeightsPresent(name)) {
-    LogWarning(name + ": file missing; using synthetic weights with the official shapes "
+    LogWarning(name +
+               ": file missing; using synthetic weights with the official shapes "
                "(for timing only: the matches mean nothing)");
     return SyntheticStateDict(ShapesOf(name));
   }
@@ -137,8 +139,7 @@ class GlueMatcher : public FeatureMatcher {
 // scale, hence the mapping back to the original, is unchanged).
 class LoftrMatcher : public DenseMatcher {
  public:
-  LoftrMatcher(const StateDict& weights, const LoftrOptions& options,
-               const MethodOptions& protocol)
+  LoftrMatcher(const StateDict& weights, const LoftrOptions& options, const MethodOptions& protocol)
       : protocol_(protocol), loftr_(weights, options) {}
 
   PairMatches Match(const cv::Mat& rgb0, const cv::Mat& rgb1,
@@ -308,9 +309,9 @@ void RegisterExtractors() {
   RegisterExtractor(NetworkSpec<SuperPoint, Gray, SuperPointOptions>(
       "superpoint", "SuperPoint (MagicLeap v1)", "superpoint", BindSuperPoint, CheckSuperPoint,
       [](const SuperPointOptions&) { return std::string("superpoint"); }));
-  RegisterExtractor(NetworkSpec<Disk, AsIs, DiskOptions>(
-      "disk", "DISK (depth)", "disk", BindDisk, CheckDisk,
-      [](const DiskOptions&) { return std::string("disk"); }));
+  RegisterExtractor(
+      NetworkSpec<Disk, AsIs, DiskOptions>("disk", "DISK (depth)", "disk", BindDisk, CheckDisk,
+                                           [](const DiskOptions&) { return std::string("disk"); }));
   RegisterExtractor(NetworkSpec<Aliked, AsIs, AlikedOptions>(
       "aliked", "ALIKED", "aliked", BindAliked, CheckAliked,
       [](const AlikedOptions& o) { return o.model_name; }));
@@ -371,8 +372,8 @@ void RegisterMatchers() {
     return std::vector<std::string>{"loftr-outdoor"};
   };
   loftr.create_dense = [](const ComponentOptions& o, const ComponentContext& c) {
-    return std::make_unique<LoftrMatcher>(LoadWeights("loftr-outdoor"),
-                                          OptionsAs<LoftrOptions>(o), c.protocol);
+    return std::make_unique<LoftrMatcher>(LoadWeights("loftr-outdoor"), OptionsAs<LoftrOptions>(o),
+                                          c.protocol);
   };
   RegisterMatcher(loftr);
 }
@@ -387,15 +388,23 @@ void RegisterLearnedComponents() {
   const std::string similarity = "matcher.similarity_scores=1";
   RegisterMethod({"superpoint+nn", "superpoint", "nn", {}, {}, ""});
   RegisterMethod({"disk+nn", "disk", "nn", {}, {}, ""});
-  RegisterMethod({"aliked+nn", "aliked", "nn", {similarity}, {},
+  RegisterMethod({"aliked+nn",
+                  "aliked",
+                  "nn",
+                  {similarity},
+                  {},
                   "LightGlue's ALIKED wrapper: scores above 0.2, at most the budget"});
   RegisterMethod({"xfeat+nn", "xfeat", "nn", {similarity}, {}, ""});
   RegisterMethod({"superpoint+superglue", "superpoint", "superglue", {}, {}, ""});
   RegisterMethod({"superpoint+lightglue", "superpoint", "lightglue", {}, {}, ""});
   RegisterMethod({"disk+lightglue", "disk", "lightglue", {}, {1024, 480, 1600}, ""});
   // glue-factory's aliked+lightglue takes the top max_keypoints (threshold 0).
-  RegisterMethod({"aliked+lightglue", "aliked", "lightglue", {"extractor.detection_threshold=0"},
-                  {}, "glue-factory's configuration: the top budget, no threshold"});
+  RegisterMethod({"aliked+lightglue",
+                  "aliked",
+                  "lightglue",
+                  {"extractor.detection_threshold=0"},
+                  {},
+                  "glue-factory's configuration: the top budget, no threshold"});
   RegisterMethod({"xfeat+lighterglue", "xfeat", "lightglue", {}, {}, ""});
   RegisterMethod({"loftr", "", "loftr", {}, {1024, 480, 1024}, ""});
 }

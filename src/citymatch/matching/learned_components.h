@@ -2,8 +2,8 @@
 
 #include <memory>
 
-#include "citymatch/nn/torch_fwd.h"
 #include "citymatch/matching/method.h"
+#include "citymatch/nn/torch_fwd.h"
 
 namespace citymatch {
 namespace internal {

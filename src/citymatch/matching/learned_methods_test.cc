@@ -12,10 +12,10 @@
 #include "citymatch/datasets/hpatches.h"
 #include "citymatch/features/xfeat.h"
 #include "citymatch/image/image.h"
+#include "citymatch/matching/learned_components.h"
 #include "citymatch/matching/lightglue.h"
 #include "citymatch/matching/loftr.h"
 #include "citymatch/matching/method.h"
-#include "citymatch/matching/learned_components.h"
 #include "citymatch/nn/checkpoint.h"
 #include "citymatch/nn/synthetic_weights.h"
 #include "citymatch/nn/weights.h"
@@ -25,7 +25,8 @@ namespace {
 
 const std::string kShared = CITYMATCH_SHARED_DIR;
 
-double TransferError(const Eigen::Matrix3d& h, const Eigen::Vector2d& p0, const Eigen::Vector2d& p1) {
+double TransferError(const Eigen::Matrix3d& h, const Eigen::Vector2d& p0,
+                     const Eigen::Vector2d& p1) {
   const Eigen::Vector3d q = h * p0.homogeneous();
   return (q.hnormalized() - p1).norm();
 }

@@ -13,8 +13,8 @@
 #include <fstream>
 #include <functional>
 #include <map>
-#include <thread>
 #include <nlohmann/json.hpp>
+#include <thread>
 
 #include "citymatch/core/error.h"
 #include "citymatch/nn/checkpoint.h"
@@ -69,8 +69,8 @@ std::pair<Features, Features> SyntheticPair(int dim, int w, int h) {
       f1.keypoints.emplace_back(static_cast<float>(x0[p] + 1.5 * U(2 * j, 2.3)),
                                 static_cast<float>(y0[p] + 1.5 * U(2 * j + 1, 2.3)));
       for (int c = 0; c < dim; ++c) {
-        f1.descriptors.at<float>(j, c) = static_cast<float>(
-            d0[size_t(p) * dim + c] + 0.3 * s * U(int64_t(j) * dim + c, 3.7));
+        f1.descriptors.at<float>(j, c) =
+            static_cast<float>(d0[size_t(p) * dim + c] + 0.3 * s * U(int64_t(j) * dim + c, 3.7));
       }
     } else {
       f1.keypoints.emplace_back(static_cast<float>((w - 1) * H(2 * j, 4.1)),

@@ -8,8 +8,8 @@
 
 #include <algorithm>
 #include <chrono>
-#include <cstdlib>
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -119,8 +119,8 @@ Diffs ExpectSameMatches(const LoftrMatches& got, const RefMatches& ref, const st
   }
   EXPECT_LE(d.kpts, kpt_tol) << what;
   EXPECT_LE(d.conf, 1e-4) << what;
-  std::printf("[parity] %-36s n=%zu max|dkpt1|=%.3g px max|dconf|=%.3g\n", what.c_str(), n,
-              d.kpts, d.conf);
+  std::printf("[parity] %-36s n=%zu max|dkpt1|=%.3g px max|dconf|=%.3g\n", what.c_str(), n, d.kpts,
+              d.conf);
   return d;
 }
 

@@ -64,8 +64,7 @@ class Method {
   Features Extract(const cv::Mat& rgb_u8) const;
   Matches MatchFeatures(const Features& f0, const Features& f1) const;
   // Whole pair: extract both and match, or the dense matcher.
-  PairMatches MatchPair(const cv::Mat& rgb0, const cv::Mat& rgb1,
-                        const PairGroundTruth* gt) const;
+  PairMatches MatchPair(const cv::Mat& rgb0, const cv::Mat& rgb1, const PairGroundTruth* gt) const;
 
  private:
   std::string name_;
@@ -106,8 +105,7 @@ std::vector<std::string> MethodWeights(const std::string& method,
 // The "weights" entry of summary.json: one WeightsSummaryEntry per file.
 nlohmann::json MethodWeightsSummary(const std::string& method, const MethodSettings& settings = {});
 // True when any weight file the method loads is a known reconstruction.
-bool MethodUsesReconstructedWeights(const std::string& method,
-                                    const MethodSettings& settings = {});
+bool MethodUsesReconstructedWeights(const std::string& method, const MethodSettings& settings = {});
 // Adds summary.json's "weights" (each file the method loaded) and
 // "reconstructed_weights" to `summary`, for methods that load weights.
 void AddWeightsProvenance(const std::string& method, const MethodSettings& settings,

@@ -9,8 +9,8 @@
 
 #include "citymatch/core/error.h"
 #include "citymatch/matching/lightglue.h"
-#include "citymatch/matching/registry.h"
 #include "citymatch/matching/method.h"
+#include "citymatch/matching/registry.h"
 #include "citymatch/nn/weights.h"
 #include "citymatch/nn/weights_test_util.h"
 
@@ -259,8 +259,9 @@ TEST(MethodRegistry, AddingAMethodIsOneEntryPlusItsComponents) {
   for (const Match& x : pm.matches) EXPECT_EQ(x.i0, x.i1);
   MethodOptions bad;
   AddMethodSetting("extractor.step=0", &bad);
-  EXPECT_NE(ErrorOf([&] { CreateMethod("grid+nn", bad); }).find("extractor.step=0: must be positive"),
-            std::string::npos);
+  EXPECT_NE(
+      ErrorOf([&] { CreateMethod("grid+nn", bad); }).find("extractor.step=0: must be positive"),
+      std::string::npos);
   EXPECT_THROW(AddGridMethod(), Error);  // a name is registered once
 }
 

@@ -79,8 +79,7 @@ void CheckOracle(const OracleOptions& o, const OptionFields& f) {
 void RegisterOracleComponent() {
   MatcherSpec spec;
   spec.name = "oracle";
-  spec.description =
-      "matches generated from the ground-truth geometry (validates the evaluation)";
+  spec.description = "matches generated from the ground-truth geometry (validates the evaluation)";
   spec.dense = true;
   spec.needs_ground_truth = true;
   spec.budget_field = "max_matches";

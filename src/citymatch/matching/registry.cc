@@ -37,9 +37,7 @@ Registry& BuiltRegistry() {
   return RawRegistry();
 }
 
-Registry& RegistryForAdding() {
-  return g_registering_builtins ? RawRegistry() : BuiltRegistry();
-}
+Registry& RegistryForAdding() { return g_registering_builtins ? RawRegistry() : BuiltRegistry(); }
 
 const MethodEntry& FindMethod(const std::string& name) {
   const std::vector<MethodEntry>& methods = BuiltRegistry().methods;
@@ -138,7 +136,8 @@ ResolvedMethod Resolve(const std::string& name, const MethodOptions& options) {
   }
   r.matcher_options = r.matcher->options("matcher.");
   const std::string budget = r.BudgetKey();
-  if (!budget.empty()) r.Holder(budget)->fields().Set(budget, std::to_string(options.max_keypoints));
+  if (!budget.empty())
+    r.Holder(budget)->fields().Set(budget, std::to_string(options.max_keypoints));
   for (const std::string& kv : r.entry->reference) {
     const size_t eq = kv.find('=');
     ApplySetting(r, kv.substr(0, eq), kv.substr(eq + 1));
@@ -171,7 +170,8 @@ void RequireField(const OptionFields& fields, const std::string& name, bool ok,
 template <typename Spec>
 void AddSpec(std::vector<Spec>* specs, Spec spec, const char* what) {
   for (const Spec& s : *specs) {
-    if (s.name == spec.name) ThrowError(std::string(what) + " '" + spec.name + "' is registered twice");
+    if (s.name == spec.name)
+      ThrowError(std::string(what) + " '" + spec.name + "' is registered twice");
   }
   specs->push_back(std::move(spec));
 }
@@ -223,8 +223,7 @@ MethodOptions ProtocolMethodOptions(const std::string& method, Benchmark benchma
   return o;
 }
 
-std::vector<std::string> MethodWeights(const std::string& method,
-                                       const MethodSettings& settings) {
+std::vector<std::string> MethodWeights(const std::string& method, const MethodSettings& settings) {
   MethodOptions o;
   o.settings = settings;
   return Resolve(method, o).Weights();
@@ -232,7 +231,8 @@ std::vector<std::string> MethodWeights(const std::string& method,
 
 nlohmann::json MethodWeightsSummary(const std::string& method, const MethodSettings& settings) {
   nlohmann::json list = nlohmann::json::array();
-  for (const std::string& w : MethodWeights(method, settings)) list.push_back(WeightsSummaryEntry(w));
+  for (const std::string& w : MethodWeights(method, settings))
+    list.push_back(WeightsSummaryEntry(w));
   return list;
 }
 

@@ -76,8 +76,8 @@ struct ExtractorSpec;
 
 // What a component factory is told about the method it is part of.
 struct ComponentContext {
-  std::string method;               // for messages
-  MethodOptions protocol;           // resize, side, mask of the run
+  std::string method;                        // for messages
+  MethodOptions protocol;                    // resize, side, mask of the run
   const ExtractorSpec* extractor = nullptr;  // the method's extractor (sparse methods)
 };
 
@@ -96,8 +96,7 @@ struct ExtractorSpec {
   OptionsMaker options;
   // Weight-manifest names it loads (null: none).
   std::function<std::vector<std::string>(const ComponentOptions&)> weights;
-  std::function<std::unique_ptr<FeatureExtractor>(const ComponentOptions&,
-                                                  const ComponentContext&)>
+  std::function<std::unique_ptr<FeatureExtractor>(const ComponentOptions&, const ComponentContext&)>
       create;
 };
 
@@ -108,10 +107,8 @@ struct MatcherSpec {
   bool needs_ground_truth = false;  // dense only (the oracle)
   std::string budget_field;         // dense: the field that takes the keypoint budget
   OptionsMaker options;
-  std::function<std::vector<std::string>(const ComponentOptions&, const ComponentContext&)>
-      weights;
-  std::function<std::unique_ptr<FeatureMatcher>(const ComponentOptions&,
-                                                const ComponentContext&)>
+  std::function<std::vector<std::string>(const ComponentOptions&, const ComponentContext&)> weights;
+  std::function<std::unique_ptr<FeatureMatcher>(const ComponentOptions&, const ComponentContext&)>
       create;
   std::function<std::unique_ptr<DenseMatcher>(const ComponentOptions&, const ComponentContext&)>
       create_dense;

@@ -112,8 +112,8 @@ int ExpectParity(const SuperGlueOutput& o, const std::string& suffix, const std:
     EXPECT_EQ(differ1, 0) << what << ": matches1 entries differing from the reference";
     EXPECT_LE(max_diff, tol) << what;
   }
-  std::printf("[parity] %-28s n0=%zu matches=%d (ref) max|dscore|=%.3g\n", what.c_str(),
-              m0.size(), matches, max_diff);
+  std::printf("[parity] %-28s n0=%zu matches=%d (ref) max|dscore|=%.3g\n", what.c_str(), m0.size(),
+              matches, max_diff);
   return matches;
 }
 
