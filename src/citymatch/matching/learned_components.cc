@@ -393,7 +393,8 @@ void RegisterLearnedComponents() {
                   "nn",
                   {similarity},
                   {},
-                  "LightGlue's ALIKED wrapper: scores above 0.2, at most the budget"});
+                  "LightGlue's ALIKED wrapper: scores above extractor.detection_threshold, at most "
+                  "the budget"});
   RegisterMethod({"xfeat+nn", "xfeat", "nn", {similarity}, {}, ""});
   RegisterMethod({"superpoint+superglue", "superpoint", "superglue", {}, {}, ""});
   RegisterMethod({"superpoint+lightglue", "superpoint", "lightglue", {}, {}, ""});
