@@ -131,12 +131,6 @@ std::string OptionFields::Get(const std::string& key, bool exact) const {
   return Find(key).get(exact);
 }
 
-std::vector<std::string> OptionFields::Keys() const {
-  std::vector<std::string> keys;
-  for (const Field& f : fields_) keys.push_back(f.key);
-  return keys;
-}
-
 const std::string& OptionFields::Help(const std::string& key) const { return Find(key).help; }
 
 std::vector<std::string> OptionFields::Listing(bool exact) const {

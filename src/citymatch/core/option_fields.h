@@ -37,7 +37,6 @@ class OptionFields {
   // doubles with 17 significant digits, floats with 9).
   std::string Get(const std::string& key, bool exact = false) const;
 
-  std::vector<std::string> Keys() const;
   const std::string& Help(const std::string& key) const;
   // "key=value" for every field, in declaration order.
   std::vector<std::string> Listing(bool exact = false) const;

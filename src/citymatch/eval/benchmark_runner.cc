@@ -46,6 +46,20 @@ void Protocol::CheckMethod(const Method& method) const {
   }
 }
 
+void ResizedMatchPoints(const PairMatches& pm, const std::vector<size_t>* order,
+                        std::vector<Eigen::Vector2d>* pts0, std::vector<Eigen::Vector2d>* pts1) {
+  const size_t n = order ? order->size() : pm.matches.size();
+  for (size_t j = 0; j < n; ++j) {
+    const Match& m = pm.matches[order ? (*order)[j] : j];
+    if (m.i0 < 0 || m.i1 < 0 || m.i0 >= static_cast<int>(pm.keypoints0.size()) ||
+        m.i1 >= static_cast<int>(pm.keypoints1.size())) {
+      ThrowError("a match index is out of range of the keypoints");
+    }
+    pts0->push_back(ToResizedResolution(pm.keypoints0[m.i0], pm.scale0_x, pm.scale0_y));
+    pts1->push_back(ToResizedResolution(pm.keypoints1[m.i1], pm.scale1_x, pm.scale1_y));
+  }
+}
+
 void CheckEvalOptions(const EvalOptions& options) {
   if (options.method.empty()) ThrowError("eval: no method given");
   if (options.resize < -1) ThrowError("--resize must be >= 0 (0 keeps the size)");

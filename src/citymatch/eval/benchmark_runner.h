@@ -80,6 +80,12 @@ struct EvalResult {
   std::vector<PairPicture> pictures;  // the first viz_pairs pairs, also after a resume
 };
 
+// The matched keypoints of `pm` in the resized images' pixels (the frame
+// glue-factory evaluates in), in the order of `order` (indices into
+// pm.matches; null: match order). Error for a match index out of range.
+void ResizedMatchPoints(const PairMatches& pm, const std::vector<size_t>* order,
+                        std::vector<Eigen::Vector2d>* pts0, std::vector<Eigen::Vector2d>* pts1);
+
 // The MethodOptions a run uses: the protocol's (ProtocolMethodOptions) with
 // the overrides of `options`.
 MethodOptions EvalMethodOptions(const EvalOptions& options, Benchmark benchmark);

@@ -44,15 +44,7 @@ void OrderedPoints(const PairMatches& pm, std::vector<size_t>* order,
   for (size_t k = 0; k < order->size(); ++k) (*order)[k] = k;
   std::stable_sort(order->begin(), order->end(),
                    [&](size_t a, size_t b) { return pm.matches[a].i0 < pm.matches[b].i0; });
-  for (size_t k : *order) {
-    const Match& m = pm.matches[k];
-    if (m.i0 < 0 || m.i1 < 0 || m.i0 >= static_cast<int>(pm.keypoints0.size()) ||
-        m.i1 >= static_cast<int>(pm.keypoints1.size())) {
-      ThrowError("a match index is out of range of the keypoints");
-    }
-    pts0->push_back(ToResizedResolution(pm.keypoints0[m.i0], pm.scale0_x, pm.scale0_y));
-    pts1->push_back(ToResizedResolution(pm.keypoints1[m.i1], pm.scale1_x, pm.scale1_y));
-  }
+  ResizedMatchPoints(pm, order, pts0, pts1);
 }
 
 }  // namespace

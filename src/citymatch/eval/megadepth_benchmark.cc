@@ -44,30 +44,13 @@ double Round4(double x) { return std::nearbyint(x * 1e4) / 1e4; }
 
 }  // namespace
 
-namespace {
-
-// Matched keypoints in the resized images' pixels, in match order.
-void ResizedPoints(const PairMatches& pm, std::vector<Eigen::Vector2d>* pts0,
-                   std::vector<Eigen::Vector2d>* pts1) {
-  for (const Match& m : pm.matches) {
-    if (m.i0 < 0 || m.i1 < 0 || m.i0 >= static_cast<int>(pm.keypoints0.size()) ||
-        m.i1 >= static_cast<int>(pm.keypoints1.size())) {
-      ThrowError("a match index is out of range of the keypoints");
-    }
-    pts0->push_back(ToResizedResolution(pm.keypoints0[m.i0], pm.scale0_x, pm.scale0_y));
-    pts1->push_back(ToResizedResolution(pm.keypoints1[m.i1], pm.scale1_x, pm.scale1_y));
-  }
-}
-
-}  // namespace
-
 json EvaluateMegaDepthPair(const PairMatches& pm, const Eigen::Matrix3d& K0,
                            const Eigen::Matrix3d& K1, const Rigid3d& cam1_from_cam0,
                            const std::vector<double>& thresholds, RobustEstimator estimator) {
   const Eigen::Matrix3d k0 = ScaleIntrinsics(K0, pm.scale0_x, pm.scale0_y);
   const Eigen::Matrix3d k1 = ScaleIntrinsics(K1, pm.scale1_x, pm.scale1_y);
   std::vector<Eigen::Vector2d> pts0, pts1;
-  ResizedPoints(pm, &pts0, &pts1);
+  ResizedMatchPoints(pm, nullptr, &pts0, &pts1);
 
   const Eigen::Matrix3d E = EssentialFromPose(cam1_from_cam0);
   std::vector<double> epi;
@@ -293,7 +276,7 @@ class MegaDepthProtocol : public Protocol {
     pic.matches = matcher.Match(pic.image0, pic.image1);
     const PairMatches& pm = pic.matches;
     std::vector<Eigen::Vector2d> pts0, pts1;
-    ResizedPoints(pm, &pts0, &pts1);
+    ResizedMatchPoints(pm, nullptr, &pts0, &pts1);
     RelativePoseOptions po;
     po.ransac.estimator = estimator_;
     po.ransac.max_error = th;

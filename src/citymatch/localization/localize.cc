@@ -285,9 +285,9 @@ class FacadeMatcher {
         facades_(facades),
         camera_(camera),
         image_(image),
-        method_(CreateMethod(options.method, LocalizeMethodOptions(options))),
-        cache_(options.feature_cache_dir,
-               MethodConfigString(options.method, LocalizeMethodOptions(options))) {
+        method_options_(LocalizeMethodOptions(options)),
+        method_(CreateMethod(options.method, method_options_)),
+        cache_(options.feature_cache_dir, MethodConfigString(options.method, method_options_)) {
     if (method_->needs_ground_truth() && options.ground_truth == nullptr) {
       ThrowError("localize: method " + options.method + " needs ground truth (test use only)");
     }
@@ -314,6 +314,7 @@ class FacadeMatcher {
   const FacadeSet& facades_;
   const Camera& camera_;
   const cv::Mat& image_;
+  const MethodOptions method_options_;
   std::unique_ptr<Method> method_;
   FeatureCache cache_;
   std::shared_ptr<const FeatureCache::Entry> camera_features_;
