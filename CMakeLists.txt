@@ -43,7 +43,7 @@ pkg_check_modules(PROJ REQUIRED IMPORTED_TARGET proj)
 
 # Layers are globbed so a new source file needs no CMake edit; tests are the
 # *_test.cc files beside the code.
-set(CITYMATCH_LAYERS core geometry image citygml nn features matching cache estimation datasets eval viz localization)
+set(CITYMATCH_LAYERS core geometry image citygml rendering nn features matching cache estimation datasets eval viz localization)
 set(CITYMATCH_SOURCES)
 set(CITYMATCH_TEST_SOURCES)
 foreach(layer ${CITYMATCH_LAYERS})
