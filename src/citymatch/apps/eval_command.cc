@@ -25,6 +25,7 @@ struct EvalState {
   Options options;
   std::string out;
   std::vector<std::string> sets;
+  std::vector<double> prior_noise;  // eval tum --prior-noise POS_M ROT_DEG
 };
 
 // The flags every eval has (bound to EvalOptions).
@@ -100,7 +101,27 @@ void AddTumCommand(CLI::App* eval, CommandList* commands) {
          "--mapping", o.mapping,
          "texture pixel -> world: 'seed' (the reference basis) or 'affine' (least squares)")
       ->capture_default_str();
+  cmd->add_option("--reference", o.reference,
+                  "match against the facade 'texture' (the paper's protocol) or a 'render' of the "
+                  "model at a perturbed prior")
+      ->capture_default_str();
+  cmd->add_option("--prior-noise", s->prior_noise,
+                  "render: the prior is the GT moved by exactly POS_M metres (random direction) "
+                  "and turned by exactly ROT_DEG degrees (random axis)")
+      ->expected(2);
+  cmd->add_option("--prior-seed", o.prior_seed, "render: seed of the prior perturbations")
+      ->capture_default_str();
+  cmd->add_option("--render-scope", o.render_scope,
+                  "render: 'all' facades of the dataset (a city model) or the 'pair' facade only")
+      ->capture_default_str();
+  cmd->add_option("--render-rounds", o.render_rounds,
+                  "render: renders per pair (after the first, at the previous PnP estimate)")
+      ->capture_default_str();
   commands->push_back({cmd, [s] {
+                         if (!s->prior_noise.empty()) {
+                           s->options.prior_noise_m = s->prior_noise[0];
+                           s->options.prior_noise_deg = s->prior_noise[1];
+                         }
                          return RunEvalCommand<TumEvalOptions>(Benchmark::kTum, *s, RunTumEval,
                                                                FormatTumTable);
                        }});

@@ -35,6 +35,7 @@ std::vector<nlohmann::json> RunPairs(int n, const std::function<nlohmann::json(i
 // One pair's matches as a match picture shows them (the apps layer draws).
 struct PairPicture {
   std::string image0, image1;  // full paths
+  cv::Mat rgb0, rgb1;           // when set, drawn instead of the files (a render, say)
   PairMatches matches;
   std::vector<bool> inlier;  // per match
   std::string title;

@@ -8,12 +8,17 @@
 #include "citymatch/core/error.h"
 #include "citymatch/core/hash.h"
 #include "citymatch/core/log.h"
+#include "citymatch/core/timer.h"
+#include "citymatch/datasets/facade_set.h"
 #include "citymatch/datasets/tum_facade.h"
 #include "citymatch/estimation/absolute_pose.h"
 #include "citymatch/eval/metrics.h"
 #include "citymatch/eval/record_util.h"
 #include "citymatch/eval/text_table.h"
+#include "citymatch/geometry/pose_prior.h"
 #include "citymatch/image/image.h"
+#include "citymatch/matching/render_match.h"
+#include "citymatch/rendering/renderer.h"
 
 namespace citymatch {
 namespace {
@@ -113,15 +118,27 @@ struct WorldMatches {
   std::vector<Eigen::Vector3d> points3d;
 };
 
+// One pair matched against the model rendered at its prior.
+struct RenderRun {
+  PosePerturbation prior;
+  Rendering rendering;  // of the last round
+  RenderCorrespondences corr;
+  int rounds = 0;
+  double render_seconds = 0.0;
+};
+
 class TumProtocol : public Protocol {
  public:
   explicit TumProtocol(const TumEvalOptions& options);
+  // The EvalOptions RunEval runs with: in the render setting the method
+  // does not resize (the crops are capped at the reference size instead).
+  EvalOptions RunOptions() const;
   Benchmark benchmark() const override { return Benchmark::kTum; }
   int NumPairs() const override { return static_cast<int>(dataset_.pairs.size()); }
   std::string RecordConfig() const override { return config_; }
-  // Every method runs here, the oracle (which needs the facade and the GT
-  // pose) included.
-  void CheckMethod(const Method&) const override {}
+  // Every method runs on the textures, the oracle (which needs the facade
+  // and the GT pose) included; renders have no oracle.
+  void CheckMethod(const Method& method) const override;
   json EvaluatePair(int index, const MatchContext& matcher) const override;
   ProtocolSummary Summarize(const std::vector<json>& records) const override;
   PairPicture Picture(int index, const json& record, const json& summary,
@@ -132,8 +149,16 @@ class TumProtocol : public Protocol {
   WorldMatches ToWorld(int index, const PairMatches& pm) const;
   json EstimateAt(double threshold, const WorldMatches& w, const Camera& camera,
                   const TumPair& pair, size_t num_matches) const;
+  AbsolutePoseOptions PoseOptionsAt(double threshold) const;
+  json PairRecord(int index, const Camera& camera, const WorldMatches& w, const PairMatches& pm) const;
+  const RenderModel& ModelFor(const TumPair& pair) const;
+  RenderRun MatchRendered(int index, const MatchContext& matcher) const;
+  void SetUpRender();
 
   TumEvalOptions options_;
+  bool render_ = false;
+  int render_max_side_ = 0;
+  std::map<std::string, RenderModel> models_;  // by facade name; "" for the whole dataset
   RobustEstimator estimator_;
   TumDataset dataset_;
   std::map<std::string, TextureMapping> mappings_;
@@ -174,6 +199,11 @@ TumProtocol::TumProtocol(const TumEvalOptions& options) : options_(options) {
       ThrowInputError(dataset_.pairs_file, pair.line, e.what());
     }
   }
+  if (options.reference != "texture" && options.reference != "render") {
+    ThrowError("--reference must be 'texture' or 'render', got '" + options.reference + "'");
+  }
+  render_ = options.reference == "render";
+  if (render_) SetUpRender();
   config_ = "estimator=" + options.estimator + "|mapping=" + options.mapping +
             "|refine=" + (options.refine ? "1" : "0") +
             "|iters=" + std::to_string(options.pnp_iterations) + "|th=";
@@ -181,6 +211,82 @@ TumProtocol::TumProtocol(const TumEvalOptions& options) : options_(options) {
   std::string listing;
   for (const TumPair& p : dataset_.pairs) listing += p.facade_path + " " + p.image_path + "\n";
   config_ += "|pairs=" + dataset_.pairs_file + "|" + HashHex(listing);
+  if (render_) {
+    char buf[200];
+    std::snprintf(buf, sizeof(buf), "|reference=render|noise=%.17g,%.17g|seed=%llu|scope=%s|rounds=%d|side=%d",
+                  options.prior_noise_m, options.prior_noise_deg,
+                  static_cast<unsigned long long>(options.prior_seed), options.render_scope.c_str(),
+                  options.render_rounds, render_max_side_);
+    config_ += buf;
+  }
+}
+
+void TumProtocol::SetUpRender() {
+  const TumEvalOptions& o = options_;
+  if (!(o.prior_noise_m >= 0 && std::isfinite(o.prior_noise_m)) ||
+      !(o.prior_noise_deg >= 0 && o.prior_noise_deg <= 180)) {
+    ThrowError("--prior-noise needs metres >= 0 and degrees in [0, 180]");
+  }
+  if (o.render_scope != "all" && o.render_scope != "pair") {
+    ThrowError("--render-scope must be 'all' or 'pair', got '" + o.render_scope + "'");
+  }
+  if (o.render_rounds < 1 || o.render_rounds > 10) ThrowError("--render-rounds must be in [1, 10]");
+  if (o.mapping != "seed") ThrowError("--reference render lifts pixels exactly; --mapping must be seed");
+  render_max_side_ = o.resize < 0 ? ReferenceResize(o.method, Benchmark::kTum) : o.resize;
+  const FacadeSet facades = LoadFacadeSet(o.data_dir, /*require_images=*/false);
+  if (o.render_scope == "all") {
+    models_.emplace("", LoadRenderModel(facades));
+  } else {
+    for (const TumPair& pair : dataset_.pairs) {
+      const std::string& name = dataset_.FaceFor(pair).name;
+      if (!models_.count(name)) models_.emplace(name, LoadRenderModel(facades, {name}));
+    }
+  }
+}
+
+EvalOptions TumProtocol::RunOptions() const {
+  EvalOptions o = options_;
+  if (render_) o.resize = 0;
+  return o;
+}
+
+void TumProtocol::CheckMethod(const Method& method) const {
+  if (render_ && method.needs_ground_truth()) {
+    ThrowError("method " + method.name() + " needs facade ground truth; it cannot match renders");
+  }
+}
+
+const RenderModel& TumProtocol::ModelFor(const TumPair& pair) const {
+  return models_.at(options_.render_scope == "all" ? "" : dataset_.FaceFor(pair).name);
+}
+
+RenderRun TumProtocol::MatchRendered(int index, const MatchContext& matcher) const {
+  const TumPair& pair = dataset_.pairs[index];
+  const cv::Mat image = LoadImageRGB(dataset_.CameraImagePath(pair));
+  Camera camera;
+  camera.K = pair.K;
+  camera.width = image.cols;
+  camera.height = image.rows;
+  RenderRun run;
+  run.prior = PerturbPose(pair.cam_from_world, options_.prior_noise_m, options_.prior_noise_deg,
+                          options_.prior_seed, static_cast<uint64_t>(index));
+  const RenderModel& model = ModelFor(pair);
+  RenderMatchOptions match_options;
+  match_options.max_side = render_max_side_;
+  Rigid3d at = run.prior.cam_from_world;
+  for (int round = 0; round < options_.render_rounds; ++round) {
+    Timer timer;
+    run.rendering = RenderView(model, camera, at);
+    run.render_seconds += timer.ElapsedSeconds();
+    run.corr = MatchImageToRendering(matcher.method(), image, model, run.rendering, match_options);
+    ++run.rounds;
+    if (round + 1 == options_.render_rounds) break;
+    const AbsolutePoseReport report = EstimateAbsolutePose(
+        run.corr.image_points, run.corr.world_points, camera, PoseOptionsAt(thresholds_[0]));
+    if (!report.success) break;
+    at = report.cam_from_world;
+  }
+  return run;
 }
 
 PairMatches TumProtocol::MatchPair(int index, const MatchContext& matcher) const {
@@ -226,15 +332,19 @@ WorldMatches TumProtocol::ToWorld(int index, const PairMatches& pm) const {
   return w;
 }
 
-json TumProtocol::EstimateAt(double threshold, const WorldMatches& w, const Camera& camera,
-                             const TumPair& pair, size_t num_matches) const {
+AbsolutePoseOptions TumProtocol::PoseOptionsAt(double threshold) const {
   AbsolutePoseOptions pose_options;
   pose_options.ransac.estimator = estimator_;
   pose_options.ransac.max_error = threshold;
   pose_options.ransac.max_iterations = options_.pnp_iterations;
   pose_options.ransac.refine = options_.refine;
+  return pose_options;
+}
+
+json TumProtocol::EstimateAt(double threshold, const WorldMatches& w, const Camera& camera,
+                             const TumPair& pair, size_t num_matches) const {
   const AbsolutePoseReport report =
-      EstimateAbsolutePose(w.points2d, w.points3d, camera, pose_options);
+      EstimateAbsolutePose(w.points2d, w.points3d, camera, PoseOptionsAt(threshold));
   json est;
   est["ransac_th"] = threshold;
   est["ransac_success"] = report.success;
@@ -265,9 +375,42 @@ json TumProtocol::EstimateAt(double threshold, const WorldMatches& w, const Came
 
 json TumProtocol::EvaluatePair(int index, const MatchContext& matcher) const {
   const TumPair& pair = dataset_.pairs[index];
-  const PairMatches pm = MatchPair(index, matcher);
-  const Camera camera = CameraOf(pair, pm);
-  const WorldMatches w = ToWorld(index, pm);
+  if (!render_) {
+    const PairMatches pm = MatchPair(index, matcher);
+    return PairRecord(index, CameraOf(pair, pm), ToWorld(index, pm), pm);
+  }
+  const RenderRun run = MatchRendered(index, matcher);
+  WorldMatches w;
+  w.points2d = run.corr.image_points;
+  w.points3d = run.corr.world_points;
+  json rec = PairRecord(index, run.rendering.camera, w, run.corr.matches);
+  rec["num_raw_matches"] = run.corr.matches.matches.size();
+  const Rigid3d& prior = run.prior.cam_from_world;
+  const Eigen::Vector3d c = prior.Center();
+  json p;
+  p["position_m"] = options_.prior_noise_m;
+  p["rotation_deg"] = options_.prior_noise_deg;
+  p["direction"] = {run.prior.direction.x(), run.prior.direction.y(), run.prior.direction.z()};
+  p["axis"] = {run.prior.axis.x(), run.prior.axis.y(), run.prior.axis.z()};
+  p["center"] = {c.x(), c.y(), c.z()};
+  rec["prior"] = p;
+  long visible = 0;
+  for (int y = 0; y < run.rendering.valid.rows; ++y) {
+    const uchar* v = run.rendering.valid.ptr<uchar>(y);
+    for (int x = 0; x < run.rendering.valid.cols; ++x) visible += v[x] != 0;
+  }
+  rec["render"] = {{"rounds", run.rounds},
+                   {"valid_fraction", static_cast<double>(visible) / run.rendering.valid.total()},
+                   {"crop", {run.corr.crop.x, run.corr.crop.y, run.corr.crop.width, run.corr.crop.height}},
+                   {"crop_scale", run.corr.scale},
+                   {"seconds", run.render_seconds}};
+  rec["time_s"] = rec["time_s"].get<double>() + run.render_seconds;
+  return rec;
+}
+
+json TumProtocol::PairRecord(int index, const Camera& camera, const WorldMatches& w,
+                             const PairMatches& pm) const {
+  const TumPair& pair = dataset_.pairs[index];
   std::vector<double> reproj;
   for (size_t k = 0; k < w.points3d.size(); ++k) {
     reproj.push_back(ReprojectionError(camera, pair.cam_from_world, w.points3d[k], w.points2d[k]));
@@ -280,7 +423,7 @@ json TumProtocol::EvaluatePair(int index, const MatchContext& matcher) const {
   rec["num_keypoints0"] = pm.keypoints0.size();
   rec["num_keypoints1"] = pm.keypoints1.size();
   rec["num_keypoints"] = (pm.keypoints0.size() + pm.keypoints1.size()) / 2.0;
-  rec["num_matches"] = pm.matches.size();
+  rec["num_matches"] = w.points3d.size();
   for (double t : kPrecisionThresholds) {
     rec["prec@" + FormatThreshold(t) + "px"] = FractionBelow(reproj, t);
   }
@@ -289,7 +432,7 @@ json TumProtocol::EvaluatePair(int index, const MatchContext& matcher) const {
   rec["time_s"] = pm.extract_seconds + pm.match_seconds;
   json by_threshold = json::array();
   for (double th : thresholds_) {
-    by_threshold.push_back(EstimateAt(th, w, camera, pair, pm.matches.size()));
+    by_threshold.push_back(EstimateAt(th, w, camera, pair, w.points3d.size()));
   }
   rec["by_threshold"] = std::move(by_threshold);
   return rec;
@@ -318,6 +461,18 @@ ProtocolSummary TumProtocol::Summarize(const std::vector<json>& records) const {
   s["pnp_iterations"] = options_.pnp_iterations;
   s["pairs_file"] = dataset_.pairs_file;
   s["skipped_missing_images"] = dataset_.skipped_lines.size();
+  s["reference"] = options_.reference;
+  if (render_) {
+    s["prior_noise_m"] = options_.prior_noise_m;
+    s["prior_noise_deg"] = options_.prior_noise_deg;
+    s["prior_seed"] = options_.prior_seed;
+    s["render_scope"] = options_.render_scope;
+    s["render_rounds"] = options_.render_rounds;
+    s["render_max_side"] = render_max_side_;
+    std::vector<double> seconds;
+    for (const json& rec : records) seconds.push_back(rec["render"].value("seconds", 0.0));
+    s["render_seconds_per_pair"] = Mean(seconds);
+  }
   out.pairs = std::move(per_threshold[best]);
   return out;
 }
@@ -328,6 +483,24 @@ PairPicture TumProtocol::Picture(int index, const json& record, const json& /*su
                                  const MatchContext& matcher) const {
   const TumPair& pair = dataset_.pairs[index];
   PairPicture pic;
+  if (render_) {
+    const RenderRun run = MatchRendered(index, matcher);
+    pic.rgb0 = run.rendering.image;
+    pic.image1 = dataset_.CameraImagePath(pair);
+    pic.matches.keypoints0 = run.corr.render_points;
+    pic.matches.keypoints1 = run.corr.image_points;
+    for (size_t i = 0; i < run.corr.image_points.size(); ++i) {
+      pic.matches.matches.push_back({static_cast<int>(i), static_cast<int>(i), 1.0f});
+    }
+    pic.inlier = ReprojectionInlierFlags(run.corr.world_points, run.corr.image_points,
+                                         run.rendering.camera, pair.cam_from_world, 30.0);
+    pic.title = options_.method + "  pair " + std::to_string(index) + "  render at the prior";
+    char m[128];
+    std::snprintf(m, sizeof(m), "green: reprojection < 30 px with the GT pose; P@30px %.3f",
+                  NumberOr(record, "prec@30px", 0.0));
+    pic.metric = m;
+    return pic;
+  }
   pic.image0 = dataset_.FacadeImagePath(pair);
   pic.image1 = dataset_.CameraImagePath(pair);
   pic.matches = MatchPair(index, matcher);
@@ -346,7 +519,7 @@ PairPicture TumProtocol::Picture(int index, const json& record, const json& /*su
 
 EvalResult RunTumEval(const TumEvalOptions& options) {
   const TumProtocol protocol(options);
-  return RunEval(protocol, options);
+  return RunEval(protocol, protocol.RunOptions());
 }
 
 std::string FormatTumTable(const std::vector<json>& summaries) {

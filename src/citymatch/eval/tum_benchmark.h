@@ -17,6 +17,22 @@ struct TumEvalOptions : EvalOptions {
   std::string mapping = "seed";      // texture pixel -> world: "seed" or "affine"
   bool skip_missing_images = false;  // skip pairs whose camera image is absent (and say so)
   std::string estimator = "opencv";  // PnP: "opencv" (reference) or "magsac"
+
+  // What the camera image is matched against: "texture" (the paper's
+  // protocol: the raw facade texture) or "render" (the model rendered at a
+  // prior: the ground-truth pose moved by exactly prior_noise_m metres in a
+  // random direction and turned by exactly prior_noise_deg degrees about a
+  // random axis, seeded by prior_seed and the pair index).
+  std::string reference = "texture";
+  double prior_noise_m = 0.0;
+  double prior_noise_deg = 0.0;
+  uint64_t prior_seed = 0;
+  // "all": every facade of the dataset is rendered (as in a city model);
+  // "pair": the paired facade alone.
+  std::string render_scope = "all";
+  // Render, match, PnP; then re-render at the estimate and match again, up
+  // to this many renders (the metrics are of the last round).
+  int render_rounds = 1;
 };
 
 // Evaluates a method on camera-to-texture pairs with RunEval.

@@ -16,7 +16,11 @@
 #include "citymatch/estimation/absolute_pose_covariance.h"
 #include "citymatch/geometry/polygon.h"
 #include "citymatch/image/image.h"
+#include "citymatch/matching/render_match.h"
+#include "citymatch/rendering/renderer.h"
 #include "citymatch/viz/match_image.h"
+#include "citymatch/viz/plot.h"
+#include "citymatch/viz/render_overlay.h"
 
 namespace citymatch {
 namespace {
@@ -58,7 +62,15 @@ nlohmann::json LocalizeResult::ToJson() const {
   j["seconds"] = {{"extract", seconds_extract},
                   {"match", seconds_match},
                   {"pose", seconds_pose},
+                  {"render", seconds_render},
                   {"total", seconds_total}};
+  j["reference"] = reference;
+  if (reference == "render") {
+    j["render_rounds"] = render_rounds;
+    j["converged"] = converged;
+  } else {
+    j["rotation_deg"] = rotation_deg;
+  }
   if (!success) return j;
   std::vector<double> r, t;
   for (int i = 0; i < 9; ++i) r.push_back(cam_from_world.rotation(i / 3, i % 3));
@@ -271,20 +283,69 @@ cv::Mat LoadCameraImage(const LocalizeOptions& options, Camera* camera) {
   if (options.has_prior && !(options.prior_radius_m > 0)) {
     ThrowError("localize: --prior-radius must be positive");
   }
+  if (options.reference != "auto" && options.reference != "texture" &&
+      options.reference != "render") {
+    ThrowError("localize: --reference must be texture or render, got '" + options.reference + "'");
+  }
+  const bool render = options.reference == "render" ||
+                      (options.reference == "auto" && options.has_prior_orientation);
+  if (render && !options.has_prior_orientation) {
+    ThrowError("localize: --reference render needs a prior with an orientation (--prior-pose)");
+  }
+  if (render && !IsRotation(options.prior_cam_from_world.rotation)) {
+    ThrowError("localize: the prior's R is not a rotation");
+  }
+  if (options.rotations != 1 && options.rotations != 4) {
+    ThrowError("localize: --rotations must be 1 or 4");
+  }
+  if (render && options.rotations != 1) {
+    ThrowError("localize: --rotations is for the texture reference (a render has the prior's roll)");
+  }
+  if (options.max_render_rounds < 1) ThrowError("localize: render rounds must be >= 1");
   return image;
 }
 
 // Matches the camera image to every candidate facade; per facade, the
 // matches inside its polygon that a texture->image homography verifies go
 // into the pool.
+// The image turned clockwise by `deg` (0, 90, 180, 270).
+cv::Mat TurnImage(const cv::Mat& image, int deg) {
+  if (deg == 0) return image;
+  cv::Mat out;
+  cv::rotate(image, out,
+             deg == 90    ? cv::ROTATE_90_CLOCKWISE
+             : deg == 180 ? cv::ROTATE_180
+                          : cv::ROTATE_90_COUNTERCLOCKWISE);
+  return out;
+}
+
+// The pixel of the original w x h image that pixel p of the image turned
+// clockwise by `deg` shows.
+Eigen::Vector2d UnturnPixel(const Eigen::Vector2d& p, int deg, int w, int h) {
+  switch (deg) {
+    case 90:
+      return {p.y(), h - 1 - p.x()};
+    case 180:
+      return {w - 1 - p.x(), h - 1 - p.y()};
+    case 270:
+      return {w - 1 - p.y(), p.x()};
+    default:
+      return p;
+  }
+}
+
 class FacadeMatcher {
  public:
+  // `rotation_deg`: the camera image is matched turned clockwise by this
+  // much; keypoints come back in the original image.
   FacadeMatcher(const LocalizeOptions& options, const FacadeSet& facades, const Camera& camera,
-                const cv::Mat& image)
+                const cv::Mat& image, int rotation_deg)
       : options_(options),
         facades_(facades),
         camera_(camera),
         image_(image),
+        rotation_deg_(rotation_deg),
+        turned_(TurnImage(image, rotation_deg)),
         method_options_(LocalizeMethodOptions(options)),
         method_(CreateMethod(options.method, method_options_)),
         cache_(options.feature_cache_dir, MethodConfigString(options.method, method_options_)) {
@@ -292,8 +353,17 @@ class FacadeMatcher {
       ThrowError("localize: method " + options.method + " needs ground truth (test use only)");
     }
     if (method_->sparse()) {
-      camera_features_ = cache_.Get(
-          options.image_path, [&] { return image_; }, *method_);
+      if (rotation_deg == 0) {
+        camera_features_ = cache_.Get(
+            options.image_path, [&] { return image_; }, *method_);
+      } else {
+        // The cache is keyed by the file: a turned image is extracted here.
+        auto entry = std::make_shared<FeatureCache::Entry>();
+        Timer t;
+        entry->features = method_->Extract(turned_);
+        entry->extract_seconds = t.ElapsedSeconds();
+        camera_features_ = entry;
+      }
       seconds_extract += camera_features_->extract_seconds;
     }
   }
@@ -307,13 +377,13 @@ class FacadeMatcher {
 
  private:
   PairMatches MatchTexture(const std::string& name, const cv::Mat& texture);
-  std::vector<uchar> Verify(const std::vector<cv::Point2d>& src,
-                            const std::vector<cv::Point2d>& dst) const;
 
   const LocalizeOptions& options_;
   const FacadeSet& facades_;
   const Camera& camera_;
   const cv::Mat& image_;
+  const int rotation_deg_;
+  const cv::Mat turned_;
   const MethodOptions method_options_;
   std::unique_ptr<Method> method_;
   FeatureCache cache_;
@@ -332,6 +402,9 @@ PairMatches FacadeMatcher::MatchTexture(const std::string& name, const cv::Mat& 
     seconds_match += mt.ElapsedSeconds();
     pm.keypoints0 = tf->features.keypoints;
     pm.keypoints1 = camera_features_->features.keypoints;
+    for (Eigen::Vector2d& p : pm.keypoints1) {
+      p = UnturnPixel(p, rotation_deg_, image_.cols, image_.rows);
+    }
     return pm;
   }
   PairGroundTruth gt;
@@ -340,24 +413,33 @@ PairMatches FacadeMatcher::MatchTexture(const std::string& name, const cv::Mat& 
   gt.texture_height = texture.rows;
   gt.camera = camera_;
   if (options_.ground_truth) gt.cam_from_world = *options_.ground_truth;
+  if (rotation_deg_ != 0 && method_->needs_ground_truth()) {
+    ThrowError("localize: --rotations cannot be used with method " + options_.method);
+  }
   Timer mt;
-  pm = method_->MatchPair(texture, image_, &gt);
+  pm = method_->MatchPair(texture, turned_, &gt);
   seconds_match += mt.ElapsedSeconds();
+  for (Eigen::Vector2d& p : pm.keypoints1) {
+    p = UnturnPixel(p, rotation_deg_, image_.cols, image_.rows);
+  }
   return pm;
 }
 
-std::vector<uchar> FacadeMatcher::Verify(const std::vector<cv::Point2d>& src,
-                                         const std::vector<cv::Point2d>& dst) const {
+// The matches of one plane that one homography verifies (all of them when
+// the filter is off, none when too few agree).
+std::vector<uchar> VerifyOnPlane(const std::vector<cv::Point2d>& src,
+                                 const std::vector<cv::Point2d>& dst,
+                                 const LocalizeOptions& options) {
   std::vector<uchar> keep(src.size(), 1);
-  if (options_.homography_threshold_px <= 0) return keep;
-  if (static_cast<int>(src.size()) < std::max(4, options_.min_facade_inliers)) {
+  if (options.homography_threshold_px <= 0) return keep;
+  if (static_cast<int>(src.size()) < std::max(4, options.min_facade_inliers)) {
     keep.assign(src.size(), 0);
     return keep;
   }
   cv::Mat mask;
-  const cv::Mat h = cv::findHomography(src, dst, cv::RANSAC, options_.homography_threshold_px, mask,
+  const cv::Mat h = cv::findHomography(src, dst, cv::RANSAC, options.homography_threshold_px, mask,
                                        10000, 0.9999);
-  if (h.empty() || cv::countNonZero(mask) < options_.min_facade_inliers) {
+  if (h.empty() || cv::countNonZero(mask) < options.min_facade_inliers) {
     keep.assign(src.size(), 0);
     return keep;
   }
@@ -382,7 +464,7 @@ int FacadeMatcher::MatchFacade(const std::string& name, int index, PairMatches* 
     src.emplace_back(t.x(), t.y());
     dst.emplace_back(pm->keypoints1[m.i1].x(), pm->keypoints1[m.i1].y());
   }
-  const std::vector<uchar> keep = Verify(src, dst);
+  const std::vector<uchar> keep = VerifyOnPlane(src, dst, options_);
   for (size_t i = 0; i < src.size(); ++i) {
     if (!keep[i]) continue;
     pool->points2d.emplace_back(dst[i].x, dst[i].y);
@@ -438,6 +520,210 @@ MethodOptions LocalizeMethodOptions(const LocalizeOptions& options) {
   return o;
 }
 
+namespace {
+
+// One pass of the texture reference with the image turned by `rotation_deg`.
+LocalizeResult LocalizeTexturesOnce(const LocalizeOptions& options, const FacadeSet& facades,
+                                    const Camera& camera, const cv::Mat& image,
+                                    const Candidates& candidates, int rotation_deg,
+                                    std::vector<PairMatches>* kept) {
+  FacadeMatcher matcher(options, facades, camera, image, rotation_deg);
+  PooledCorrespondences corr;
+  kept->assign(candidates.names.size(), PairMatches());
+  std::vector<int> matched(candidates.names.size(), 0);
+  for (size_t f = 0; f < candidates.names.size(); ++f) {
+    matched[f] = matcher.MatchFacade(candidates.names[f], static_cast<int>(f), &(*kept)[f], &corr);
+  }
+  LocalizeResult result = LocalizeFromCorrespondences(corr, candidates.names, candidates.normals,
+                                                      candidates.points, camera, options);
+  for (size_t f = 0; f < result.facades.size() && f < matched.size(); ++f) {
+    result.facades[f].verified = result.facades[f].matches;
+    result.facades[f].matches = matched[f];
+  }
+  result.seconds_extract = matcher.seconds_extract;
+  result.seconds_match = matcher.seconds_match;
+  result.rotation_deg = rotation_deg;
+  return result;
+}
+
+// Accepted beats failed; then more inliers.
+bool Better(const LocalizeResult& a, const LocalizeResult& b) {
+  if (a.success != b.success) return a.success;
+  return a.num_inliers > b.num_inliers;
+}
+
+LocalizeResult LocalizeTextures(const LocalizeOptions& options, const FacadeSet& facades,
+                                const Camera& camera, const cv::Mat& image) {
+  const Candidates candidates = SelectCandidates(facades, options);
+  LocalizeResult result;
+  if (candidates.names.empty()) {
+    return Fail(result, options.has_prior ? "no candidate facade within the prior radius "
+                                            "facing the prior position"
+                                          : "the facades folder holds no facade");
+  }
+  std::vector<PairMatches> kept;
+  double extract = 0, match = 0;
+  for (int k = 0; k < options.rotations; ++k) {
+    std::vector<PairMatches> k_kept;
+    LocalizeResult r =
+        LocalizeTexturesOnce(options, facades, camera, image, candidates, 90 * k, &k_kept);
+    extract += r.seconds_extract;
+    match += r.seconds_match;
+    if (k == 0 || Better(r, result)) {
+      result = std::move(r);
+      kept = std::move(k_kept);
+    }
+  }
+  result.seconds_extract = extract;
+  result.seconds_match = match;
+  result.num_candidates = static_cast<int>(candidates.names.size());
+  if (!options.viz_file.empty()) {
+    WritePicture(options, facades, camera, image, candidates, kept, result);
+  }
+  return result;
+}
+
+// The render reference: render at the prior, match, verify per face, PnP;
+// re-render at the estimate until it stops moving.
+class RenderLocalizer {
+ public:
+  RenderLocalizer(const LocalizeOptions& options, const FacadeSet& facades, const Camera& camera,
+                  const cv::Mat& image)
+      : options_(options), camera_(camera), image_(image), model_(LoadRenderModel(facades)) {
+    MethodOptions mo = LocalizeMethodOptions(options);
+    match_options_.max_side = mo.resize;  // the crops are capped at the reference size
+    mo.resize = 0;
+    method_ = CreateMethod(options.method, mo);
+    if (method_->needs_ground_truth()) {
+      ThrowError("localize: method " + options.method + " needs ground truth; it cannot match "
+                 "renders");
+    }
+  }
+
+  LocalizeResult Run();
+
+ private:
+  LocalizeResult Round(const Rendering& rendering);
+  void WritePicture(const Rendering& at_prior, const LocalizeResult& result) const;
+
+  const LocalizeOptions& options_;
+  const Camera& camera_;
+  const cv::Mat& image_;
+  const RenderModel model_;
+  std::unique_ptr<Method> method_;
+  RenderMatchOptions match_options_;
+  double seconds_extract_ = 0, seconds_match_ = 0, seconds_render_ = 0;
+};
+
+LocalizeResult RenderLocalizer::Round(const Rendering& rendering) {
+  const RenderCorrespondences rc =
+      MatchImageToRendering(*method_, image_, model_, rendering, match_options_);
+  seconds_extract_ += rc.matches.extract_seconds;
+  seconds_match_ += rc.matches.match_seconds;
+  // The textured faces in view are the facades of this round.
+  std::vector<int> slot(model_.faces().size(), -1);
+  std::vector<std::string> names;
+  std::vector<Eigen::Vector3d> normals, points;
+  for (size_t f = 0; f < model_.faces().size(); ++f) {
+    const RenderFace& face = model_.faces()[f];
+    if (!face.textured() || rendering.visible_pixels[f] == 0) continue;
+    slot[f] = static_cast<int>(names.size());
+    names.push_back(face.name);
+    normals.push_back(face.normal);
+    points.push_back(face.ring[0] + model_.offset());
+  }
+  // Per face, the render -> image homography verifies the matches.
+  PooledCorrespondences pool;
+  std::vector<int> matched(names.size(), 0);
+  for (size_t f = 0; f < slot.size(); ++f) {
+    if (slot[f] < 0) continue;
+    std::vector<cv::Point2d> src, dst;
+    std::vector<size_t> idx;
+    for (size_t i = 0; i < rc.face.size(); ++i) {
+      if (rc.face[i] != static_cast<int>(f)) continue;
+      src.emplace_back(rc.render_points[i].x(), rc.render_points[i].y());
+      dst.emplace_back(rc.image_points[i].x(), rc.image_points[i].y());
+      idx.push_back(i);
+    }
+    matched[slot[f]] = static_cast<int>(src.size());
+    const std::vector<uchar> keep = VerifyOnPlane(src, dst, options_);
+    for (size_t k = 0; k < idx.size(); ++k) {
+      if (!keep[k]) continue;
+      pool.points2d.push_back(rc.image_points[idx[k]]);
+      pool.points3d.push_back(rc.world_points[idx[k]]);
+      pool.facade.push_back(slot[f]);
+    }
+  }
+  LocalizeResult r;
+  if (names.empty()) {
+    r = Fail(r, "no textured facade in view at the prior");
+  } else {
+    r = LocalizeFromCorrespondences(pool, names, normals, points, camera_, options_);
+  }
+  for (size_t f = 0; f < r.facades.size() && f < matched.size(); ++f) {
+    r.facades[f].verified = r.facades[f].matches;
+    r.facades[f].matches = matched[f];
+  }
+  r.num_candidates = static_cast<int>(names.size());
+  return r;
+}
+
+LocalizeResult RenderLocalizer::Run() {
+  Rigid3d at = options_.prior_cam_from_world;
+  LocalizeResult best;
+  bool accepted = false;
+  Rendering at_prior;
+  for (int round = 0; round < options_.max_render_rounds; ++round) {
+    Timer t;
+    Rendering rendering = RenderView(model_, camera_, at);
+    seconds_render_ += t.ElapsedSeconds();
+    if (round == 0) at_prior = rendering;
+    LocalizeResult r = Round(rendering);
+    r.render_rounds = round + 1;
+    if (!r.success) {
+      // A later round that fails keeps the pose of the one before.
+      if (!accepted) best = r;
+      break;
+    }
+    const double moved_m = (r.center - at.Center()).norm();
+    const double moved_deg = RotationErrorDeg(r.cam_from_world.rotation, at.rotation);
+    at = r.cam_from_world;
+    best = r;
+    accepted = true;
+    if (moved_m < options_.converged_m && moved_deg < options_.converged_deg) {
+      best.converged = true;
+      break;
+    }
+  }
+  best.reference = "render";
+  best.seconds_extract = seconds_extract_;
+  best.seconds_match = seconds_match_;
+  best.seconds_render = seconds_render_;
+  if (!options_.viz_file.empty()) WritePicture(at_prior, best);
+  return best;
+}
+
+void RenderLocalizer::WritePicture(const Rendering& at_prior, const LocalizeResult& result) const {
+  cv::Mat edges = image_.clone();
+  const int thick = std::max(2, image_.cols / 600);
+  DrawModelEdges(model_, camera_, options_.prior_cam_from_world, kOutlierColor, thick, &edges);
+  std::vector<Panel> panels = {{image_, "image"}, {at_prior.image, "render at the prior"}};
+  if (result.success) {
+    DrawModelEdges(model_, camera_, result.cam_from_world, kInlierColor, thick, &edges);
+    panels.push_back({RenderView(model_, camera_, result.cam_from_world).image,
+                      "render at the estimate"});
+  } else {
+    panels.push_back({cv::Mat(), "no estimate: " + result.reason});
+  }
+  char title[200];
+  std::snprintf(title, sizeof(title), "%s: model at the prior (red)%s", options_.method.c_str(),
+                result.success ? " and the estimate (green)" : "");
+  panels.push_back({edges, title});
+  WritePngRGB(options_.viz_file, PanelGrid(panels, 2, 2400));
+}
+
+}  // namespace
+
 LocalizeResult Localize(const LocalizeOptions& options) {
   Timer total;
   // A texture_coords.json may list more faces than the folder has textures
@@ -445,34 +731,13 @@ LocalizeResult Localize(const LocalizeOptions& options) {
   const FacadeSet facades = LoadFacadeSet(options.facades_dir, /*require_images=*/false);
   Camera camera;
   const cv::Mat image = LoadCameraImage(options, &camera);
-  const Candidates candidates = SelectCandidates(facades, options);
-  FacadeMatcher matcher(options, facades, camera, image);
-  PooledCorrespondences corr;
-  std::vector<PairMatches> kept(candidates.names.size());
-  std::vector<int> matched(candidates.names.size(), 0);
-  for (size_t f = 0; f < candidates.names.size(); ++f) {
-    matched[f] = matcher.MatchFacade(candidates.names[f], static_cast<int>(f), &kept[f], &corr);
-  }
-  LocalizeResult result;
-  if (candidates.names.empty()) {
-    result = Fail(result, options.has_prior ? "no candidate facade within the prior radius "
-                                              "facing the prior position"
-                                            : "the facades folder holds no facade");
-  } else {
-    result = LocalizeFromCorrespondences(corr, candidates.names, candidates.normals,
-                                         candidates.points, camera, options);
-  }
-  for (size_t f = 0; f < result.facades.size() && f < matched.size(); ++f) {
-    result.facades[f].verified = result.facades[f].matches;
-    result.facades[f].matches = matched[f];
-  }
-  result.seconds_extract = matcher.seconds_extract;
-  result.seconds_match = matcher.seconds_match;
-  result.num_candidates = static_cast<int>(candidates.names.size());
+  const std::string reference = options.reference == "auto"
+                                    ? (options.has_prior_orientation ? "render" : "texture")
+                                    : options.reference;
+  LocalizeResult result = reference == "render"
+                              ? RenderLocalizer(options, facades, camera, image).Run()
+                              : LocalizeTextures(options, facades, camera, image);
   result.seconds_total = total.ElapsedSeconds();
-  if (!options.viz_file.empty() && !candidates.names.empty()) {
-    WritePicture(options, facades, camera, image, candidates, kept, result);
-  }
   if (result.success && !options.out_file.empty()) {
     WriteFileAtomic(options.out_file, result.ToJson().dump(2) + "\n");
   }

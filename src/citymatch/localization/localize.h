@@ -7,7 +7,7 @@
 
 #include "citymatch/geometry/camera.h"
 #include "citymatch/geometry/rigid3d.h"
-#include "citymatch/localization/facade_set.h"
+#include "citymatch/datasets/facade_set.h"
 #include "citymatch/matching/method.h"
 
 namespace citymatch {
@@ -24,6 +24,22 @@ struct LocalizeOptions {
   // prior_radius + candidate_range_m of the prior: the camera is somewhere
   // in the prior ball and sees walls tens of metres away.
   double candidate_range_m = 60.0;
+  // An orientation prior too (GNSS/INS): cam_from_world at the prior.
+  bool has_prior_orientation = false;
+  Rigid3d prior_cam_from_world;
+  // What the image is matched against: "texture" (the raw facade textures,
+  // the paper's method), "render" (the model rendered at the prior, then at
+  // each estimate) or "auto": render when the prior has an orientation.
+  std::string reference = "auto";
+  // Render rounds: at most this many renders; stop when the pose moves by
+  // less than both of these between rounds.
+  int max_render_rounds = 3;
+  double converged_m = 0.01;
+  double converged_deg = 0.01;
+  // Texture reference: try the image turned by 0/90/180/270 degrees (4) or
+  // as it is (1), for methods that are not rotation invariant; the best
+  // verified result is kept.
+  int rotations = 1;
   std::string method = "sift+flann";
   // The method's camera-to-texture reference size (resize -1; 1600 px for
   // most) and 4096 keypoints: at native resolution the procedural street
@@ -35,7 +51,11 @@ struct LocalizeOptions {
     return m;
   }();
   std::string out_file;  // pose.json, written only for an accepted pose
-  std::string viz_file;  // matches of the facade with most inliers (also on failure)
+  // Texture reference: the matches of the facade with most inliers. Render
+  // reference: the image, the render at the prior and at the estimate, the
+  // model's edges over the image at the prior (red) and the estimate
+  // (green). Written also on failure.
+  std::string viz_file;
 
   // Per-facade verification before pooling: a facade is a plane, so its
   // true matches obey one texture->image homography (4-point RANSAC, cheap
@@ -91,6 +111,11 @@ struct LocalizeResult {
   Eigen::Vector3d rotation_std_deg = Eigen::Vector3d::Zero();
   double condition = 0.0;
   double seconds_extract = 0.0, seconds_match = 0.0, seconds_pose = 0.0, seconds_total = 0.0;
+  double seconds_render = 0.0;
+  std::string reference = "texture";  // what was matched: "texture" or "render"
+  int render_rounds = 0;              // renders made (render reference)
+  bool converged = false;             // the last round moved the pose by less than the limits
+  int rotation_deg = 0;               // texture reference: the image turn that was kept
 
   // {"success", "reason"} on failure (no pose fields at all); on success
   // also cam_from_world {R (row-major 9), t}, center, inliers per facade,

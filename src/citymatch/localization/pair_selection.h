@@ -4,7 +4,7 @@
 #include <vector>
 
 #include "citymatch/datasets/tum_facade.h"
-#include "citymatch/localization/facade_set.h"
+#include "citymatch/datasets/facade_set.h"
 
 namespace citymatch {
 

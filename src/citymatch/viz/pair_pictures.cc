@@ -11,7 +11,8 @@ cv::Mat DrawPairPicture(const PairPicture& p) {
   DrawMatchesOptions options;
   options.title = p.title;
   options.metric = p.metric;
-  return DrawMatches(LoadImageRGB(p.image0), LoadImageRGB(p.image1), p.matches.keypoints0,
+  return DrawMatches(p.rgb0.empty() ? LoadImageRGB(p.image0) : p.rgb0,
+                     p.rgb1.empty() ? LoadImageRGB(p.image1) : p.rgb1, p.matches.keypoints0,
                      p.matches.keypoints1, p.matches.matches, p.inlier, options);
 }
 

@@ -1,4 +1,4 @@
-#include "citymatch/localization/facade_set.h"
+#include "citymatch/datasets/facade_set.h"
 
 #include <Eigen/Dense>
 #include <algorithm>
@@ -9,6 +9,7 @@
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
 #include "citymatch/geometry/pose_io.h"
+#include "citymatch/image/image.h"
 
 namespace citymatch {
 namespace {
@@ -81,6 +82,24 @@ FacadeSet LoadFacadeSet(const std::string& dir, bool require_images) {
     }
   }
   return set;
+}
+
+RenderModel LoadRenderModel(const FacadeSet& set, const std::vector<std::string>& only) {
+  for (const std::string& name : only) {
+    if (!set.faces.count(name)) ThrowError(set.root + ": no facade '" + name + "' to render");
+  }
+  RenderModel model;
+  for (const auto& [name, face] : set.faces) {
+    if (!only.empty() && std::find(only.begin(), only.end(), name) == only.end()) continue;
+    cv::Mat texture;
+    if (set.image_paths.count(name)) texture = LoadImageRGB(set.ImagePath(name));
+    try {
+      model.AddFace(face, texture);
+    } catch (const Error& e) {
+      ThrowError(JoinPath(set.root, "texture_coords.json") + ": " + e.what());
+    }
+  }
+  return model;
 }
 
 std::vector<CameraListEntry> ReadCameraList(const std::string& file) {

@@ -8,6 +8,7 @@
 #include "citymatch/citygml/texture_mapping.h"
 #include "citymatch/geometry/camera.h"
 #include "citymatch/geometry/rigid3d.h"
+#include "citymatch/rendering/renderer.h"
 
 namespace citymatch {
 
@@ -33,6 +34,13 @@ struct FacadeSet {
 // A malformed facades.json is an error too (a half-read file must not
 // silently change the selection).
 FacadeSet LoadFacadeSet(const std::string& dir, bool require_images);
+
+// The facades as a render model: every face of texture_coords.json,
+// textured where its image is below the folder, else an occluder (the seed
+// lists untextured faces too). A non-empty `only` keeps just these faces
+// (by name; Error for a name the folder does not have). Error naming the
+// face for a ring the renderer cannot draw, or an unreadable texture.
+RenderModel LoadRenderModel(const FacadeSet& set, const std::vector<std::string>& only = {});
 
 // One camera of a cameras file: `image_path K(9) R(9) t(3) width height`,
 // K and R row-major, (R, t) = cam_from_world.
