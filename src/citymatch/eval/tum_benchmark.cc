@@ -150,7 +150,8 @@ class TumProtocol : public Protocol {
   json EstimateAt(double threshold, const WorldMatches& w, const Camera& camera,
                   const TumPair& pair, size_t num_matches) const;
   AbsolutePoseOptions PoseOptionsAt(double threshold) const;
-  json PairRecord(int index, const Camera& camera, const WorldMatches& w, const PairMatches& pm) const;
+  json PairRecord(int index, const Camera& camera, const WorldMatches& w,
+                  const PairMatches& pm) const;
   const RenderModel& ModelFor(const TumPair& pair) const;
   RenderRun MatchRendered(int index, const MatchContext& matcher) const;
   void SetUpRender();
@@ -213,7 +214,8 @@ TumProtocol::TumProtocol(const TumEvalOptions& options) : options_(options) {
   config_ += "|pairs=" + dataset_.pairs_file + "|" + HashHex(listing);
   if (render_) {
     char buf[200];
-    std::snprintf(buf, sizeof(buf), "|reference=render|noise=%.17g,%.17g|seed=%llu|scope=%s|rounds=%d|side=%d",
+    std::snprintf(buf, sizeof(buf),
+                  "|reference=render|noise=%.17g,%.17g|seed=%llu|scope=%s|rounds=%d|side=%d",
                   options.prior_noise_m, options.prior_noise_deg,
                   static_cast<unsigned long long>(options.prior_seed), options.render_scope.c_str(),
                   options.render_rounds, render_max_side_);
@@ -231,7 +233,8 @@ void TumProtocol::SetUpRender() {
     ThrowError("--render-scope must be 'all' or 'pair', got '" + o.render_scope + "'");
   }
   if (o.render_rounds < 1 || o.render_rounds > 10) ThrowError("--render-rounds must be in [1, 10]");
-  if (o.mapping != "seed") ThrowError("--reference render lifts pixels exactly; --mapping must be seed");
+  if (o.mapping != "seed")
+    ThrowError("--reference render lifts pixels exactly; --mapping must be seed");
   render_max_side_ = o.resize < 0 ? ReferenceResize(o.method, Benchmark::kTum) : o.resize;
   const FacadeSet facades = LoadFacadeSet(o.data_dir, /*require_images=*/false);
   if (o.render_scope == "all") {
@@ -399,11 +402,12 @@ json TumProtocol::EvaluatePair(int index, const MatchContext& matcher) const {
     const uchar* v = run.rendering.valid.ptr<uchar>(y);
     for (int x = 0; x < run.rendering.valid.cols; ++x) visible += v[x] != 0;
   }
-  rec["render"] = {{"rounds", run.rounds},
-                   {"valid_fraction", static_cast<double>(visible) / run.rendering.valid.total()},
-                   {"crop", {run.corr.crop.x, run.corr.crop.y, run.corr.crop.width, run.corr.crop.height}},
-                   {"crop_scale", run.corr.scale},
-                   {"seconds", run.render_seconds}};
+  rec["render"] = {
+      {"rounds", run.rounds},
+      {"valid_fraction", static_cast<double>(visible) / run.rendering.valid.total()},
+      {"crop", {run.corr.crop.x, run.corr.crop.y, run.corr.crop.width, run.corr.crop.height}},
+      {"crop_scale", run.corr.scale},
+      {"seconds", run.render_seconds}};
   rec["time_s"] = rec["time_s"].get<double>() + run.render_seconds;
   return rec;
 }

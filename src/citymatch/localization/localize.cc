@@ -299,7 +299,8 @@ cv::Mat LoadCameraImage(const LocalizeOptions& options, Camera* camera) {
     ThrowError("localize: --rotations must be 1 or 4");
   }
   if (render && options.rotations != 1) {
-    ThrowError("localize: --rotations is for the texture reference (a render has the prior's roll)");
+    ThrowError(
+        "localize: --rotations is for the texture reference (a render has the prior's roll)");
   }
   if (options.max_render_rounds < 1) ThrowError("localize: render rounds must be >= 1");
   return image;
@@ -595,7 +596,8 @@ class RenderLocalizer {
     mo.resize = 0;
     method_ = CreateMethod(options.method, mo);
     if (method_->needs_ground_truth()) {
-      ThrowError("localize: method " + options.method + " needs ground truth; it cannot match "
+      ThrowError("localize: method " + options.method +
+                 " needs ground truth; it cannot match "
                  "renders");
     }
   }
@@ -710,8 +712,8 @@ void RenderLocalizer::WritePicture(const Rendering& at_prior, const LocalizeResu
   std::vector<Panel> panels = {{image_, "image"}, {at_prior.image, "render at the prior"}};
   if (result.success) {
     DrawModelEdges(model_, camera_, result.cam_from_world, kInlierColor, thick, &edges);
-    panels.push_back({RenderView(model_, camera_, result.cam_from_world).image,
-                      "render at the estimate"});
+    panels.push_back(
+        {RenderView(model_, camera_, result.cam_from_world).image, "render at the estimate"});
   } else {
     panels.push_back({cv::Mat(), "no estimate: " + result.reason});
   }

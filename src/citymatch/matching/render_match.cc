@@ -50,7 +50,8 @@ RenderCorrespondences MatchImageToRendering(const Method& method, const cv::Mat&
   PairMatches pm = method.MatchPair(render_crop, image_crop, nullptr);
   auto to_full = [&](std::vector<Eigen::Vector2d>* pts) {
     for (Eigen::Vector2d& p : *pts) {
-      p = Eigen::Vector2d((p.x() + 0.5) / sx - 0.5 + out.crop.x, (p.y() + 0.5) / sy - 0.5 + out.crop.y);
+      p = Eigen::Vector2d((p.x() + 0.5) / sx - 0.5 + out.crop.x,
+                          (p.y() + 0.5) / sy - 0.5 + out.crop.y);
     }
   };
   to_full(&pm.keypoints0);
