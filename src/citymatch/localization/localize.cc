@@ -339,17 +339,18 @@ class FacadeMatcher {
  public:
   // `rotation_deg`: the camera image is matched turned clockwise by this
   // much; keypoints come back in the original image.
+  // `method` and `cache` are shared by the turns of one image (a texture is
+  // extracted once).
   FacadeMatcher(const LocalizeOptions& options, const FacadeSet& facades, const Camera& camera,
-                const cv::Mat& image, int rotation_deg)
+                const cv::Mat& image, int rotation_deg, const Method& method, FeatureCache& cache)
       : options_(options),
         facades_(facades),
         camera_(camera),
         image_(image),
         rotation_deg_(rotation_deg),
         turned_(TurnImage(image, rotation_deg)),
-        method_options_(LocalizeMethodOptions(options)),
-        method_(CreateMethod(options.method, method_options_)),
-        cache_(options.feature_cache_dir, MethodConfigString(options.method, method_options_)) {
+        method_(&method),
+        cache_(cache) {
     if (method_->needs_ground_truth() && options.ground_truth == nullptr) {
       ThrowError("localize: method " + options.method + " needs ground truth (test use only)");
     }
@@ -385,9 +386,8 @@ class FacadeMatcher {
   const cv::Mat& image_;
   const int rotation_deg_;
   const cv::Mat turned_;
-  const MethodOptions method_options_;
-  std::unique_ptr<Method> method_;
-  FeatureCache cache_;
+  const Method* method_;
+  FeatureCache& cache_;
   std::shared_ptr<const FeatureCache::Entry> camera_features_;
 };
 
@@ -527,8 +527,9 @@ namespace {
 LocalizeResult LocalizeTexturesOnce(const LocalizeOptions& options, const FacadeSet& facades,
                                     const Camera& camera, const cv::Mat& image,
                                     const Candidates& candidates, int rotation_deg,
+                                    const Method& method, FeatureCache& cache,
                                     std::vector<PairMatches>* kept) {
-  FacadeMatcher matcher(options, facades, camera, image, rotation_deg);
+  FacadeMatcher matcher(options, facades, camera, image, rotation_deg, method, cache);
   PooledCorrespondences corr;
   kept->assign(candidates.names.size(), PairMatches());
   std::vector<int> matched(candidates.names.size(), 0);
@@ -562,12 +563,15 @@ LocalizeResult LocalizeTextures(const LocalizeOptions& options, const FacadeSet&
                                             "facing the prior position"
                                           : "the facades folder holds no facade");
   }
+  const MethodOptions method_options = LocalizeMethodOptions(options);
+  const std::unique_ptr<Method> method = CreateMethod(options.method, method_options);
+  FeatureCache cache(options.feature_cache_dir, MethodConfigString(options.method, method_options));
   std::vector<PairMatches> kept;
   double extract = 0, match = 0;
   for (int k = 0; k < options.rotations; ++k) {
     std::vector<PairMatches> k_kept;
-    LocalizeResult r =
-        LocalizeTexturesOnce(options, facades, camera, image, candidates, 90 * k, &k_kept);
+    LocalizeResult r = LocalizeTexturesOnce(options, facades, camera, image, candidates, 90 * k,
+                                            *method, cache, &k_kept);
     extract += r.seconds_extract;
     match += r.seconds_match;
     if (k == 0 || Better(r, result)) {
@@ -718,8 +722,8 @@ void RenderLocalizer::WritePicture(const Rendering& at_prior, const LocalizeResu
     panels.push_back({cv::Mat(), "no estimate: " + result.reason});
   }
   char title[200];
-  std::snprintf(title, sizeof(title), "%s: model at the prior (red)%s", options_.method.c_str(),
-                result.success ? " and the estimate (green)" : "");
+  std::snprintf(title, sizeof(title), "%s: prior (red)%s", options_.method.c_str(),
+                result.success ? ", estimate (green)" : "");
   panels.push_back({edges, title});
   WritePngRGB(options_.viz_file, PanelGrid(panels, 2, 2400));
 }

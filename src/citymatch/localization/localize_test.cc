@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <opencv2/core.hpp>
 #include <random>
 #include <set>
 
@@ -11,7 +12,9 @@
 #include "citymatch/core/timer.h"
 #include "citymatch/datasets/synthetic.h"
 #include "citymatch/datasets/tum_facade.h"
+#include "citymatch/geometry/pose_prior.h"
 #include "citymatch/image/image.h"
+#include "citymatch/nn/weights.h"
 
 namespace citymatch {
 namespace {
@@ -134,6 +137,83 @@ TEST_F(LocalizeProcedural, WritesPoseJsonAndViz) {
   EXPECT_LT((c - cam.cam_from_world.Center()).norm(), 0.5);
   EXPECT_GT(j["center"][0].get<double>(), 6e5);  // model CRS, not the centred frame
   EXPECT_TRUE(FileExists(o.viz_file));
+}
+
+// With an orientation prior the image is matched against renders: each
+// camera of the street from a prior 3 m / 3 deg off.
+TEST_F(LocalizeProcedural, RenderReferenceFromAThreeMetreThreeDegreePrior) {
+  int ok = 0, n = 0;
+  for (size_t i = 0; i < cameras_->size(); i += 2) {  // 5 of the 10 (time)
+    const TumPair& cam = (*cameras_)[i];
+    LocalizeOptions o;
+    o.facades_dir = *dir_;
+    o.image_path = JoinPath(*dir_, cam.image_path);
+    o.camera_file = JoinPath(*dir_, "camera.json");
+    const PosePerturbation prior = PerturbPose(cam.cam_from_world, 3.0, 3.0, 7, i);
+    o.has_prior = true;
+    o.prior_position = prior.cam_from_world.Center();
+    o.prior_radius_m = 10;
+    o.has_prior_orientation = true;
+    o.prior_cam_from_world = prior.cam_from_world;
+    if (i == 0) o.viz_file = JoinPath(*dir_, "render_viz.png");
+    const LocalizeResult r = Localize(o);
+    ++n;
+    EXPECT_EQ(r.reference, "render");
+    double ce = -1, re = -1;
+    if (r.success) {
+      ce = (r.center - cam.cam_from_world.Center()).norm();
+      re = RotationErrorDeg(r.cam_from_world.rotation, cam.cam_from_world.rotation);
+      ok += ce < 0.1 && re < 0.1;
+      EXPECT_GE(r.render_rounds, 2);  // the first estimate moves the pose by metres
+      EXPECT_LE(r.render_rounds, o.max_render_rounds);
+    }
+    std::printf("render %s: %s rounds %d inliers %d centre err %.4f m rot err %.4f deg %s\n",
+                cam.image_path.c_str(), r.success ? "ok" : "FAIL", r.render_rounds, r.num_inliers,
+                ce, re, r.reason.c_str());
+  }
+  EXPECT_GE(ok, 0.9 * n);
+  const cv::Mat viz = LoadImageRGB(JoinPath(*dir_, "render_viz.png"));
+  EXPECT_GT(viz.cols, viz.rows);  // 2 x 2 panels of a 4:3 image
+}
+
+// A camera turned by 90 degrees about its axis: a method that is not
+// rotation invariant needs --rotations 4, which finds the turn.
+TEST_F(LocalizeProcedural, RotationsFindATurnedCamera) {
+  SetWeightsDir(std::string(CITYMATCH_SHARED_DIR) + "/weights");
+  const TumPair& cam = (*cameras_)[1];
+  const cv::Mat image = LoadImageRGB(JoinPath(*dir_, cam.image_path));
+  cv::Mat turned;
+  cv::rotate(image, turned, cv::ROTATE_90_COUNTERCLOCKWISE);
+  const std::string path = JoinPath(*dir_, "turned.png");
+  WriteImageRGB(path, turned);
+  // Counter-clockwise: x' = y, y' = w - 1 - x, so the camera axes become
+  // x'_cam = y_cam, y'_cam = -x_cam.
+  Camera c;
+  c.K << cam.K(1, 1), 0, cam.K(1, 2), 0, cam.K(0, 0), image.cols - 1 - cam.K(0, 2), 0, 0, 1;
+  c.width = turned.cols;
+  c.height = turned.rows;
+  Eigen::Matrix3d turn;
+  turn << 0, 1, 0, -1, 0, 0, 0, 0, 1;
+  const Rigid3d gt(turn * cam.cam_from_world.rotation, turn * cam.cam_from_world.translation);
+  LocalizeOptions o;
+  o.facades_dir = *dir_;
+  o.image_path = path;
+  o.camera = c;
+  o.method = "xfeat+nn";
+  o.rotations = 4;
+  // A position prior keeps the candidates to the walls near the camera.
+  o.has_prior = true;
+  o.prior_position = gt.Center();
+  o.prior_radius_m = 2;
+  o.candidate_range_m = 12;
+  const LocalizeResult r = Localize(o);
+  ASSERT_TRUE(r.success) << r.reason;
+  EXPECT_EQ(r.rotation_deg, 90);  // turned back clockwise
+  EXPECT_LT((r.center - gt.Center()).norm(), 0.5);
+  EXPECT_LT(RotationErrorDeg(r.cam_from_world.rotation, gt.rotation), 0.5);
+  o.rotations = 1;
+  const LocalizeResult upright = Localize(o);
+  EXPECT_LT(upright.num_inliers, r.num_inliers / 2) << upright.reason;
 }
 
 TEST_F(LocalizeProcedural, BlankImageFailsWithReasonAndNoPose) {
