@@ -10,6 +10,7 @@
 #include <string>
 
 #include "citymatch/core/file_util.h"
+#include "citymatch/image/image.h"
 
 namespace citymatch {
 namespace {
@@ -189,6 +190,35 @@ TEST(Cli, EvalTumXFeatLighterGlueMarksReconstructedWeights) {
   EXPECT_EQ(s["weights"][1]["file"], "lighterglue_L3.pt");
   EXPECT_TRUE(s["weights"][1]["reconstruction"].get<bool>());
   EXPECT_GT(s["mnum_keypoints"].get<double>(), 100.0);
+}
+
+// localize: one image (--image, --camera) or a trajectory (--priors, --out
+// DIR); images that cannot be localized are results, exit status 0.
+TEST(Cli, LocalizeTrajectoryFormsAndExitStatus) {
+  const std::string dir = TempDir("localize_trajectory");
+  CreateDirectories(JoinPath(dir, "facades"));
+  WriteFileAtomic(JoinPath(dir, "facades/texture_coords.json"), "{}");
+  WriteImageRGB(JoinPath(dir, "img/a.png"), cv::Mat(48, 64, CV_8UC3, cv::Scalar(90, 90, 90)));
+  WriteFileAtomic(JoinPath(dir, "priors.txt"),
+                  "img/a.png 50 0 31.5 0 50 23.5 0 0 1 1 0 0 0 1 0 0 0 1 0 0 0 64 48\n");
+  const std::string base = "localize --facades " + JoinPath(dir, "facades");
+  RunResult r = RunCitymatch(base);
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.output.find("give --image and --camera"), std::string::npos) << r.output;
+  const std::string traj = base + " --priors " + JoinPath(dir, "priors.txt");
+  r = RunCitymatch(traj);
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.output.find("--priors needs --out DIR"), std::string::npos) << r.output;
+  r = RunCitymatch(traj + " --out " + JoinPath(dir, "out") + " --image x.png");
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.output.find("--image cannot be used with --priors"), std::string::npos) << r.output;
+  r = RunCitymatch(traj + " --out " + JoinPath(dir, "out") + " --prior-noise 1 1 --viz");
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("localized 0 of 1 images (1 failed"), std::string::npos) << r.output;
+  EXPECT_TRUE(FileExists(JoinPath(dir, "out/results.jsonl")));
+  EXPECT_TRUE(FileExists(JoinPath(dir, "out/summary.json")));
+  EXPECT_TRUE(FileExists(JoinPath(dir, "out/colmap/images.txt")));
+  EXPECT_TRUE(FileExists(JoinPath(dir, "out/viz/0_a.png")));
 }
 
 }  // namespace
