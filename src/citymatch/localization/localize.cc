@@ -65,9 +65,11 @@ nlohmann::json LocalizeResult::ToJson() const {
                   {"render", seconds_render},
                   {"total", seconds_total}};
   j["reference"] = reference;
-  if (reference == "render") {
+  if (reference != "texture") {
     j["render_rounds"] = render_rounds;
     j["converged"] = converged;
+    j["render_start_offset_m"] = {render_start_offset.x(), render_start_offset.y(),
+                                  render_start_offset.z()};
   } else {
     j["rotation_deg"] = rotation_deg;
   }
@@ -606,11 +608,12 @@ class RenderLocalizer {
     }
   }
 
-  LocalizeResult Run();
+  // Renders from `start` (the prior, or another estimate).
+  LocalizeResult Run(const Rigid3d& start);
+  void WritePicture(const LocalizeResult& result) const;
 
  private:
   LocalizeResult Round(const Rendering& rendering);
-  void WritePicture(const Rendering& at_prior, const LocalizeResult& result) const;
 
   const LocalizeOptions& options_;
   const Camera& camera_;
@@ -674,16 +677,15 @@ LocalizeResult RenderLocalizer::Round(const Rendering& rendering) {
   return r;
 }
 
-LocalizeResult RenderLocalizer::Run() {
-  Rigid3d at = options_.prior_cam_from_world;
+LocalizeResult RenderLocalizer::Run(const Rigid3d& start) {
+  seconds_extract_ = seconds_match_ = seconds_render_ = 0;
+  Rigid3d at = start;
   LocalizeResult best;
   bool accepted = false;
-  Rendering at_prior;
   for (int round = 0; round < options_.max_render_rounds; ++round) {
     Timer t;
     Rendering rendering = RenderView(model_, camera_, at);
     seconds_render_ += t.ElapsedSeconds();
-    if (round == 0) at_prior = rendering;
     LocalizeResult r = Round(rendering);
     r.render_rounds = round + 1;
     if (!r.success) {
@@ -705,11 +707,11 @@ LocalizeResult RenderLocalizer::Run() {
   best.seconds_extract = seconds_extract_;
   best.seconds_match = seconds_match_;
   best.seconds_render = seconds_render_;
-  if (!options_.viz_file.empty()) WritePicture(at_prior, best);
   return best;
 }
 
-void RenderLocalizer::WritePicture(const Rendering& at_prior, const LocalizeResult& result) const {
+void RenderLocalizer::WritePicture(const LocalizeResult& result) const {
+  const Rendering at_prior = RenderView(model_, camera_, options_.prior_cam_from_world);
   cv::Mat edges = image_.clone();
   const int thick = std::max(2, image_.cols / 600);
   DrawModelEdges(model_, camera_, options_.prior_cam_from_world, kOutlierColor, thick, &edges);
@@ -740,9 +742,50 @@ LocalizeResult Localize(const LocalizeOptions& options) {
   const std::string reference = options.reference == "auto"
                                     ? (options.has_prior_orientation ? "render" : "texture")
                                     : options.reference;
-  LocalizeResult result = reference == "render"
-                              ? RenderLocalizer(options, facades, camera, image).Run()
-                              : LocalizeTextures(options, facades, camera, image);
+  LocalizeResult result;
+  if (reference == "render") {
+    RenderLocalizer renderer(options, facades, camera, image);
+    result = renderer.Run(options.prior_cam_from_world);
+    const double step =
+        options.prior_search_m < 0 ? options.prior_radius_m / 3.0 : options.prior_search_m;
+    // The prior's view can differ too much from the image (metres along
+    // the view change the scale; up and down the visible floors).
+    const Eigen::Vector3d offsets[] = {{0, 0, -1}, {0, 0, 1}, {-1, 0, 0},
+                                       {1, 0, 0},  {0, 1, 0}, {0, -1, 0}};
+    for (const Eigen::Vector3d& axis : offsets) {
+      if (result.success || !(step > 0)) break;
+      const Rigid3d& p = options.prior_cam_from_world;
+      // Moving the centre by d (camera axes) changes t by -d.
+      const Rigid3d start(p.rotation, p.translation - step * axis);
+      LocalizeResult r = renderer.Run(start);
+      if (!r.success) continue;
+      r.render_start_offset = step * axis;
+      r.seconds_extract += result.seconds_extract;
+      r.seconds_match += result.seconds_match;
+      r.seconds_render += result.seconds_render;
+      result = r;
+    }
+    if (!result.success && options.render_fallback_to_texture) {
+      LocalizeOptions texture = options;
+      texture.viz_file.clear();
+      const LocalizeResult first = LocalizeTextures(texture, facades, camera, image);
+      if (first.success) {
+        LocalizeResult refined = renderer.Run(first.cam_from_world);
+        refined.seconds_extract += first.seconds_extract;
+        refined.seconds_match += first.seconds_match;
+        if (refined.success) {
+          refined.reference = "texture+render";
+          result = refined;
+        } else {
+          result = first;
+          result.reference = "texture";
+        }
+      }
+    }
+    if (!options.viz_file.empty()) renderer.WritePicture(result);
+  } else {
+    result = LocalizeTextures(options, facades, camera, image);
+  }
   result.seconds_total = total.ElapsedSeconds();
   if (result.success && !options.out_file.empty()) {
     WriteFileAtomic(options.out_file, result.ToJson().dump(2) + "\n");

@@ -5,9 +5,9 @@
 #include <string>
 #include <vector>
 
+#include "citymatch/datasets/facade_set.h"
 #include "citymatch/geometry/camera.h"
 #include "citymatch/geometry/rigid3d.h"
-#include "citymatch/datasets/facade_set.h"
 #include "citymatch/matching/method.h"
 
 namespace citymatch {
@@ -34,6 +34,15 @@ struct LocalizeOptions {
   // Render rounds: at most this many renders; stop when the pose moves by
   // less than both of these between rounds.
   int max_render_rounds = 3;
+  // When the render at the prior gives no pose (the prior's view differs
+  // too much from the image), the textures are matched instead and the
+  // renders start from that estimate.
+  bool render_fallback_to_texture = true;
+  // Before that: renders from the prior moved by this much (metres) back,
+  // forth, left, right, down and up along the camera axes, the first that
+  // gives a pose is refined. -1: a third of the prior radius (one sigma of
+  // a prior whose radius is 3 sigma); 0: off.
+  double prior_search_m = -1.0;
   double converged_m = 0.01;
   double converged_deg = 0.01;
   // Texture reference: try the image turned by 0/90/180/270 degrees (4) or
@@ -112,10 +121,15 @@ struct LocalizeResult {
   double condition = 0.0;
   double seconds_extract = 0.0, seconds_match = 0.0, seconds_pose = 0.0, seconds_total = 0.0;
   double seconds_render = 0.0;
-  std::string reference = "texture";  // what was matched: "texture" or "render"
-  int render_rounds = 0;              // renders made (render reference)
-  bool converged = false;             // the last round moved the pose by less than the limits
-  int rotation_deg = 0;               // texture reference: the image turn that was kept
+  // What was matched: "texture", "render", or "texture+render" (the render
+  // at the prior failed; renders refined the texture estimate).
+  std::string reference = "texture";
+  int render_rounds = 0;  // renders made (render reference)
+  // Where the successful renders started, relative to the prior's centre
+  // (camera axes, metres; zero when at the prior).
+  Eigen::Vector3d render_start_offset = Eigen::Vector3d::Zero();
+  bool converged = false;  // the last round moved the pose by less than the limits
+  int rotation_deg = 0;    // texture reference: the image turn that was kept
 
   // {"success", "reason"} on failure (no pose fields at all); on success
   // also cam_from_world {R (row-major 9), t}, center, inliers per facade,

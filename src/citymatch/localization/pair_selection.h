@@ -3,8 +3,8 @@
 #include <string>
 #include <vector>
 
-#include "citymatch/datasets/tum_facade.h"
 #include "citymatch/datasets/facade_set.h"
+#include "citymatch/datasets/tum_facade.h"
 
 namespace citymatch {
 
