@@ -247,3 +247,81 @@ TEST(TumEvalEndToEnd, PicturesAlsoAfterAResume) {
 
 }  // namespace
 }  // namespace citymatch
+
+// The render setting on the procedural street: each pair's prior is the GT
+// moved by exactly 3 m and turned by exactly 3 deg (seeded, recorded), and
+// matching the render at it gives the pose.
+#include "citymatch/core/error.h"
+#include "citymatch/datasets/tum_facade.h"
+#include "citymatch/geometry/pose_prior.h"
+
+namespace citymatch {
+namespace {
+
+TEST(TumEvalRender, PerturbedPriorsAreExactRecordedAndLocalize) {
+  TumEvalOptions o;
+  o.data_dir = ProceduralData();
+  o.method = "sift+flann";
+  o.max_pairs = 4;
+  o.progress = false;
+  o.reference = "render";
+  o.prior_noise_m = 3.0;
+  o.prior_noise_deg = 3.0;
+  o.prior_seed = 11;
+  const EvalResult r = RunTumEval(o);
+  const json& s = r.summary;
+  EXPECT_EQ(s["reference"], "render");
+  EXPECT_EQ(s["prior_noise_m"], 3.0);
+  EXPECT_EQ(s["render_scope"], "all");
+  EXPECT_GE(s["ransac_success"].get<double>(), 0.99);
+  EXPECT_GE(s["auc_R@1deg"].get<double>(), 0.8);
+  const std::vector<TumPair> pairs = ReadTumPairs(JoinPath(o.data_dir, "pairs.txt"));
+  ASSERT_EQ(r.pairs.size(), 4u);
+  for (const json& p : r.pairs) {
+    const TumPair& gt = pairs[p["index"].get<int>()];
+    const Eigen::Vector3d c(p["prior"]["center"][0], p["prior"]["center"][1],
+                            p["prior"]["center"][2]);
+    EXPECT_NEAR((c - gt.cam_from_world.Center()).norm(), 3.0, 1e-6);
+    // The same perturbation as PerturbPose with the pair index as stream.
+    const PosePerturbation expect = PerturbPose(gt.cam_from_world, 3.0, 3.0, 11, p["index"]);
+    EXPECT_LT((c - expect.cam_from_world.Center()).norm(), 1e-6);
+    EXPECT_LT(p["center_error"].get<double>(), 0.1);
+    EXPECT_GT(p["prec@5px"].get<double>(), 0.8);
+    EXPECT_GT(p["render"]["valid_fraction"].get<double>(), 0.01);
+  }
+  // A different seed gives different priors; the texture setting is the
+  // default and has none.
+  o.prior_seed = 12;
+  o.max_pairs = 1;
+  const EvalResult other = RunTumEval(o);
+  EXPECT_NE(other.pairs[0]["prior"]["center"], r.pairs[0]["prior"]["center"]);
+  TumEvalOptions texture;
+  texture.data_dir = ProceduralData();
+  texture.method = "sift+flann";
+  texture.max_pairs = 1;
+  texture.progress = false;
+  const EvalResult t = RunTumEval(texture);
+  EXPECT_EQ(t.summary["reference"], "texture");
+  EXPECT_FALSE(t.pairs[0].contains("prior"));
+}
+
+TEST(TumEvalRender, BadRenderOptionsAreErrors) {
+  TumEvalOptions o;
+  o.data_dir = ProceduralData();
+  o.method = "sift+flann";
+  o.progress = false;
+  o.reference = "rendering";
+  EXPECT_THROW(RunTumEval(o), Error);
+  o.reference = "render";
+  o.render_scope = "street";
+  EXPECT_THROW(RunTumEval(o), Error);
+  o.render_scope = "pair";
+  o.prior_noise_m = -1;
+  EXPECT_THROW(RunTumEval(o), Error);
+  o.prior_noise_m = 1;
+  o.method = "oracle";  // needs the texture's ground truth
+  EXPECT_THROW(RunTumEval(o), Error);
+}
+
+}  // namespace
+}  // namespace citymatch
