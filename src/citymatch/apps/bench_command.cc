@@ -1,9 +1,15 @@
-// citymatch bench extract | match
+// citymatch bench extract | match | render
+#include <cstdio>
 #include <iostream>
 #include <memory>
+#include <opencv2/core.hpp>
 
 #include "citymatch/apps/commands.h"
+#include "citymatch/core/timer.h"
+#include "citymatch/datasets/facade_set.h"
+#include "citymatch/datasets/tum_facade.h"
 #include "citymatch/eval/bench.h"
+#include "citymatch/rendering/renderer.h"
 
 namespace citymatch {
 namespace {
@@ -31,6 +37,51 @@ int RunBench(const BenchState& s, Options o, Result (*bench)(const Options&),
   o.method = s.method;
   o.settings = ParseSets(s.sets);
   std::cout << format(bench(o));
+  return 0;
+}
+
+struct BenchRenderOptions {
+  std::string data = "../shared/data/tum_facade";
+  std::string pairs = "pairs_offline.txt";
+  int size = 1600;
+  int repeat = 5;
+};
+
+// Renders the whole facades folder from the first pair's ground-truth pose,
+// the camera scaled to `size` px on its long side; level-0 sampling (what
+// synth draws) is the baseline of the same run.
+int RunBenchRender(const BenchRenderOptions& o) {
+  const TumDataset data = LoadTumDataset(o.data, o.pairs, 1);
+  const TumPair& pair = data.pairs.at(0);
+  const cv::Size full = ImageSizeOf(data.CameraImagePath(pair));
+  const double s = static_cast<double>(o.size) / std::max(full.width, full.height);
+  Camera camera;
+  camera.K = pair.K;
+  camera.K.row(0) *= s;
+  camera.K.row(1) *= s;
+  camera.K(0, 2) = (pair.K(0, 2) + 0.5) * s - 0.5;
+  camera.K(1, 2) = (pair.K(1, 2) + 0.5) * s - 0.5;
+  camera.width = static_cast<int>(std::lround(full.width * s));
+  camera.height = static_cast<int>(std::lround(full.height * s));
+  Timer load;
+  const FacadeSet facades = LoadFacadeSet(o.data, /*require_images=*/false);
+  const RenderModel model = LoadRenderModel(facades);
+  const double load_s = load.ElapsedSeconds();
+  int textured = 0;
+  for (const RenderFace& f : model.faces()) textured += f.textured();
+  RenderOptions mip, level0;
+  level0.mipmap = false;
+  Rendering r;
+  const BenchTimes t_mip =
+      TimeRuns(o.repeat, [&] { r = RenderView(model, camera, pair.cam_from_world, mip); });
+  const BenchTimes t_l0 =
+      TimeRuns(o.repeat, [&] { RenderView(model, camera, pair.cam_from_world, level0); });
+  std::printf("render %dx%d, %zu faces (%d textured), %d textured pixels; model load %.3f s\n",
+              camera.width, camera.height, model.faces().size(), textured,
+              cv::countNonZero(r.valid), load_s);
+  std::cout << FormatBenchTimes("mip-mapped (trilinear)", t_mip)
+            << FormatBenchTimes("level 0 bilinear (baseline)", t_l0);
+  std::printf("mip-mapped / baseline: %.2f\n", t_mip.median / t_l0.median);
   return 0;
 }
 
@@ -64,6 +115,15 @@ void AddBenchCommands(CLI::App* app, CommandList* commands) {
   AddSetOption(match, &s->sets);
   match->add_flag("--synthetic-weights", s->synthetic_weights, kSyntheticHelp);
 
+  auto ro = std::make_shared<BenchRenderOptions>();
+  CLI::App* render = bench->add_subcommand(
+      "render", "time per frame of the model renderer (every facade of a dataset in view)");
+  render->add_option("--data", ro->data, "dataset in the seed layout")->capture_default_str();
+  render->add_option("--pairs", ro->pairs, "its pairs file (the first pair's camera and pose)")
+      ->capture_default_str();
+  render->add_option("--size", ro->size, "long side of the render in px")->capture_default_str();
+  render->add_option("--repeat", ro->repeat, "timed runs")->capture_default_str();
+  commands->push_back({render, [ro] { return RunBenchRender(*ro); }});
   commands->push_back(
       {extract, [s] { return RunBench(*s, s->extract, BenchExtract, FormatBenchExtract); }});
   commands->push_back(
