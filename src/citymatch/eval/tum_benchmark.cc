@@ -277,11 +277,14 @@ RenderRun TumProtocol::MatchRendered(int index, const MatchContext& matcher) con
   RenderMatchOptions match_options;
   match_options.max_side = render_max_side_;
   Rigid3d at = run.prior.cam_from_world;
+  ImageCropFeatures image_features;
   for (int round = 0; round < options_.render_rounds; ++round) {
     Timer timer;
     run.rendering = RenderView(model, camera, at);
     run.render_seconds += timer.ElapsedSeconds();
-    run.corr = MatchImageToRendering(matcher.method(), image, model, run.rendering, match_options);
+    run.corr = MatchImageToRendering(matcher.method(), image, model, run.rendering, match_options,
+                                     &image_features);
+    match_options.crop = run.corr.crop;  // later rounds: the same crop, the image extracted once
     ++run.rounds;
     if (round + 1 == options_.render_rounds) break;
     const AbsolutePoseReport report = EstimateAbsolutePose(

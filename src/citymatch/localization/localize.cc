@@ -621,12 +621,17 @@ class RenderLocalizer {
   const RenderModel model_;
   std::unique_ptr<Method> method_;
   RenderMatchOptions match_options_;
+  cv::Rect crop_;  // of the current run's first round
+  ImageCropFeatures image_features_;
   double seconds_extract_ = 0, seconds_match_ = 0, seconds_render_ = 0;
 };
 
 LocalizeResult RenderLocalizer::Round(const Rendering& rendering) {
+  RenderMatchOptions match_options = match_options_;
+  match_options.crop = crop_;
   const RenderCorrespondences rc =
-      MatchImageToRendering(*method_, image_, model_, rendering, match_options_);
+      MatchImageToRendering(*method_, image_, model_, rendering, match_options, &image_features_);
+  crop_ = rc.crop;  // later rounds match in the same crop: the image is extracted once
   seconds_extract_ += rc.matches.extract_seconds;
   seconds_match_ += rc.matches.match_seconds;
   // The textured faces in view are the facades of this round.
@@ -679,6 +684,7 @@ LocalizeResult RenderLocalizer::Round(const Rendering& rendering) {
 
 LocalizeResult RenderLocalizer::Run(const Rigid3d& start) {
   seconds_extract_ = seconds_match_ = seconds_render_ = 0;
+  crop_ = cv::Rect();
   Rigid3d at = start;
   LocalizeResult best;
   bool accepted = false;

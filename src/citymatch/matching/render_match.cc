@@ -5,6 +5,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "citymatch/core/error.h"
+#include "citymatch/core/timer.h"
 
 namespace citymatch {
 namespace {
@@ -22,7 +23,8 @@ cv::Mat CropScaled(const cv::Mat& img, const cv::Rect& crop, cv::Size size) {
 
 RenderCorrespondences MatchImageToRendering(const Method& method, const cv::Mat& image_rgb,
                                             const RenderModel& model, const Rendering& rendering,
-                                            const RenderMatchOptions& options) {
+                                            const RenderMatchOptions& options,
+                                            ImageCropFeatures* image_features) {
   if (image_rgb.cols != rendering.image.cols || image_rgb.rows != rendering.image.rows) {
     ThrowError("render match: the image is " + std::to_string(image_rgb.cols) + "x" +
                std::to_string(image_rgb.rows) + " but the rendering " +
@@ -30,12 +32,18 @@ RenderCorrespondences MatchImageToRendering(const Method& method, const cv::Mat&
   }
   RenderCorrespondences out;
   if (cv::countNonZero(rendering.valid) == 0) return out;
-  const cv::Rect shown = cv::boundingRect(rendering.valid);
-  const int margin = static_cast<int>(
-      std::lround(options.crop_margin * std::hypot(image_rgb.cols, image_rgb.rows)));
-  out.crop = cv::Rect(shown.x - margin, shown.y - margin, shown.width + 2 * margin,
-                      shown.height + 2 * margin) &
-             cv::Rect(0, 0, image_rgb.cols, image_rgb.rows);
+  const cv::Rect image_box(0, 0, image_rgb.cols, image_rgb.rows);
+  if (!options.crop.empty()) {
+    out.crop = options.crop & image_box;
+    if (out.crop.empty()) return out;
+  } else {
+    const cv::Rect shown = cv::boundingRect(rendering.valid);
+    const int margin = static_cast<int>(
+        std::lround(options.crop_margin * std::hypot(image_rgb.cols, image_rgb.rows)));
+    out.crop = cv::Rect(shown.x - margin, shown.y - margin, shown.width + 2 * margin,
+                        shown.height + 2 * margin) &
+               image_box;
+  }
   const int long_side = std::max(out.crop.width, out.crop.height);
   out.scale = options.max_side > 0 && long_side > options.max_side
                   ? static_cast<double>(options.max_side) / long_side
@@ -45,9 +53,27 @@ RenderCorrespondences MatchImageToRendering(const Method& method, const cv::Mat&
   const double sx = static_cast<double>(size.width) / out.crop.width;
   const double sy = static_cast<double>(size.height) / out.crop.height;
   const cv::Mat render_crop = CropScaled(rendering.image, out.crop, size);
-  const cv::Mat image_crop = CropScaled(image_rgb, out.crop, size);
-
-  PairMatches pm = method.MatchPair(render_crop, image_crop, nullptr);
+  PairMatches pm;
+  if (method.sparse() && image_features != nullptr) {
+    if (image_features->crop != out.crop || image_features->size != size) {
+      Timer t;
+      image_features->features = method.Extract(CropScaled(image_rgb, out.crop, size));
+      image_features->extract_seconds = t.ElapsedSeconds();
+      image_features->crop = out.crop;
+      image_features->size = size;
+      pm.extract_seconds += image_features->extract_seconds;
+    }
+    Timer t;
+    const Features f0 = method.Extract(render_crop);
+    pm.extract_seconds += t.ElapsedSeconds();
+    t.Restart();
+    pm.matches = method.MatchFeatures(f0, image_features->features);
+    pm.match_seconds = t.ElapsedSeconds();
+    pm.keypoints0 = f0.keypoints;
+    pm.keypoints1 = image_features->features.keypoints;
+  } else {
+    pm = method.MatchPair(render_crop, CropScaled(image_rgb, out.crop, size), nullptr);
+  }
   auto to_full = [&](std::vector<Eigen::Vector2d>* pts) {
     for (Eigen::Vector2d& p : *pts) {
       p = Eigen::Vector2d((p.x() + 0.5) / sx - 0.5 + out.crop.x,

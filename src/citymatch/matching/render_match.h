@@ -27,6 +27,18 @@ struct RenderMatchOptions {
   // occluder, another face's edge) are dropped: a wall's outline against the
   // render's black background is not in the camera image.
   int edge_px = 3;
+  // Non-empty: this crop instead of the one around the valid pixels (the
+  // rounds of one localization keep the first round's crop, so the image's
+  // features are extracted once).
+  cv::Rect crop;
+};
+
+// The camera image's features in one crop, kept across rounds.
+struct ImageCropFeatures {
+  cv::Rect crop;
+  cv::Size size;
+  Features features;
+  double extract_seconds = 0.0;
 };
 
 struct RenderCorrespondences {
@@ -45,8 +57,11 @@ struct RenderCorrespondences {
 
 // Error when the image size differs from the rendering's camera. No
 // textured pixel in the render gives no matches (not an error).
+// `image_features` (sparse methods; may be null) holds the image's features
+// of an earlier call: reused when the crop is the same, else replaced.
 RenderCorrespondences MatchImageToRendering(const Method& method, const cv::Mat& image_rgb,
                                             const RenderModel& model, const Rendering& rendering,
-                                            const RenderMatchOptions& options = {});
+                                            const RenderMatchOptions& options = {},
+                                            ImageCropFeatures* image_features = nullptr);
 
 }  // namespace citymatch
