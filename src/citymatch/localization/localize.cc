@@ -621,7 +621,7 @@ class RenderLocalizer {
   const RenderModel model_;
   std::unique_ptr<Method> method_;
   RenderMatchOptions match_options_;
-  cv::Rect crop_;  // of the current run's first round
+  cv::Rect crop_;  // of the first round
   ImageCropFeatures image_features_;
   double seconds_extract_ = 0, seconds_match_ = 0, seconds_render_ = 0;
 };
@@ -683,8 +683,9 @@ LocalizeResult RenderLocalizer::Round(const Rendering& rendering) {
 }
 
 LocalizeResult RenderLocalizer::Run(const Rigid3d& start) {
+  // The crop of the first run is kept by later runs from other starts (a
+  // sigma or so away): the image is extracted once per localization.
   seconds_extract_ = seconds_match_ = seconds_render_ = 0;
-  crop_ = cv::Rect();
   Rigid3d at = start;
   LocalizeResult best;
   bool accepted = false;
