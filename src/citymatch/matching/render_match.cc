@@ -19,6 +19,45 @@ cv::Mat CropScaled(const cv::Mat& img, const cv::Rect& crop, cv::Size size) {
   return out;
 }
 
+// The crop both images are matched in (empty when nothing is left).
+cv::Rect ChooseCrop(const Rendering& rendering, const RenderMatchOptions& options) {
+  const cv::Rect image_box(0, 0, rendering.image.cols, rendering.image.rows);
+  if (!options.crop.empty()) return options.crop & image_box;
+  const cv::Rect shown = cv::boundingRect(rendering.valid);
+  const int margin = static_cast<int>(
+      std::lround(options.crop_margin * std::hypot(image_box.width, image_box.height)));
+  return cv::Rect(shown.x - margin, shown.y - margin, shown.width + 2 * margin,
+                  shown.height + 2 * margin) &
+         image_box;
+}
+
+// The matches of the two crops; the image's features come from (and go to)
+// `image_features` when it is given and the method is sparse.
+PairMatches MatchCrops(const Method& method, const cv::Mat& render_crop, const cv::Mat& image_rgb,
+                       const cv::Rect& crop, cv::Size size, ImageCropFeatures* image_features) {
+  if (!method.sparse() || image_features == nullptr) {
+    return method.MatchPair(render_crop, CropScaled(image_rgb, crop, size), nullptr);
+  }
+  PairMatches pm;
+  if (image_features->crop != crop || image_features->size != size) {
+    Timer t;
+    image_features->features = method.Extract(CropScaled(image_rgb, crop, size));
+    image_features->extract_seconds = t.ElapsedSeconds();
+    image_features->crop = crop;
+    image_features->size = size;
+    pm.extract_seconds += image_features->extract_seconds;
+  }
+  Timer t;
+  const Features f0 = method.Extract(render_crop);
+  pm.extract_seconds += t.ElapsedSeconds();
+  t.Restart();
+  pm.matches = method.MatchFeatures(f0, image_features->features);
+  pm.match_seconds = t.ElapsedSeconds();
+  pm.keypoints0 = f0.keypoints;
+  pm.keypoints1 = image_features->features.keypoints;
+  return pm;
+}
+
 }  // namespace
 
 RenderCorrespondences MatchImageToRendering(const Method& method, const cv::Mat& image_rgb,
@@ -32,18 +71,8 @@ RenderCorrespondences MatchImageToRendering(const Method& method, const cv::Mat&
   }
   RenderCorrespondences out;
   if (cv::countNonZero(rendering.valid) == 0) return out;
-  const cv::Rect image_box(0, 0, image_rgb.cols, image_rgb.rows);
-  if (!options.crop.empty()) {
-    out.crop = options.crop & image_box;
-    if (out.crop.empty()) return out;
-  } else {
-    const cv::Rect shown = cv::boundingRect(rendering.valid);
-    const int margin = static_cast<int>(
-        std::lround(options.crop_margin * std::hypot(image_rgb.cols, image_rgb.rows)));
-    out.crop = cv::Rect(shown.x - margin, shown.y - margin, shown.width + 2 * margin,
-                        shown.height + 2 * margin) &
-               image_box;
-  }
+  out.crop = ChooseCrop(rendering, options);
+  if (out.crop.empty()) return out;
   const int long_side = std::max(out.crop.width, out.crop.height);
   out.scale = options.max_side > 0 && long_side > options.max_side
                   ? static_cast<double>(options.max_side) / long_side
@@ -53,27 +82,7 @@ RenderCorrespondences MatchImageToRendering(const Method& method, const cv::Mat&
   const double sx = static_cast<double>(size.width) / out.crop.width;
   const double sy = static_cast<double>(size.height) / out.crop.height;
   const cv::Mat render_crop = CropScaled(rendering.image, out.crop, size);
-  PairMatches pm;
-  if (method.sparse() && image_features != nullptr) {
-    if (image_features->crop != out.crop || image_features->size != size) {
-      Timer t;
-      image_features->features = method.Extract(CropScaled(image_rgb, out.crop, size));
-      image_features->extract_seconds = t.ElapsedSeconds();
-      image_features->crop = out.crop;
-      image_features->size = size;
-      pm.extract_seconds += image_features->extract_seconds;
-    }
-    Timer t;
-    const Features f0 = method.Extract(render_crop);
-    pm.extract_seconds += t.ElapsedSeconds();
-    t.Restart();
-    pm.matches = method.MatchFeatures(f0, image_features->features);
-    pm.match_seconds = t.ElapsedSeconds();
-    pm.keypoints0 = f0.keypoints;
-    pm.keypoints1 = image_features->features.keypoints;
-  } else {
-    pm = method.MatchPair(render_crop, CropScaled(image_rgb, out.crop, size), nullptr);
-  }
+  PairMatches pm = MatchCrops(method, render_crop, image_rgb, out.crop, size, image_features);
   auto to_full = [&](std::vector<Eigen::Vector2d>* pts) {
     for (Eigen::Vector2d& p : *pts) {
       p = Eigen::Vector2d((p.x() + 0.5) / sx - 0.5 + out.crop.x,

@@ -168,6 +168,33 @@ inline void ShadePixel(const RenderFace& face, const Eigen::Matrix3d& h, double 
   for (int c = 0; c < 3; ++c) out[c] = a[c] + f * (b[c] - a[c]);
 }
 
+// The nearest face per pixel (largest 1 / z > 0): its index and inverse
+// depth.
+void DepthPass(const std::vector<FaceInView>& in_view, cv::Mat* face_id, cv::Mat* inv_depth) {
+  const int width = face_id->cols, height = face_id->rows;
+  for (const FaceInView& f : in_view) {
+    const cv::Rect roi = BoundingRoi(f.polygon, width, height);
+    if (roi.area() == 0) continue;
+    const cv::Mat mask = RasterMask(f.polygon, roi);
+    for (int y = 0; y < roi.height; ++y) {
+      const uchar* m = mask.ptr<uchar>(y);
+      const int py = roi.y + y;
+      int* ids = face_id->ptr<int>(py);
+      double* iz = inv_depth->ptr<double>(py);
+      const double row = f.inv_z.y() * py + f.inv_z.z();
+      for (int x = 0; x < roi.width; ++x) {
+        if (!m[x]) continue;
+        const int px = roi.x + x;
+        const double z_inv = f.inv_z.x() * px + row;
+        if (z_inv > iz[px]) {
+          iz[px] = z_inv;
+          ids[px] = f.index;
+        }
+      }
+    }
+  }
+}
+
 Rendering RenderPinhole(const RenderModel& model, const Camera& pinhole,
                         const Rigid3d& cam_from_world, const RenderOptions& options) {
   const int width = pinhole.width, height = pinhole.height;
@@ -190,28 +217,7 @@ Rendering RenderPinhole(const RenderModel& model, const Camera& pinhole,
   out.cam_from_world = cam_from_world;
   out.face_id = cv::Mat(height, width, CV_32S, cv::Scalar(-1));
   cv::Mat inv_depth = cv::Mat::zeros(height, width, CV_64F);
-  // Depth pass: the nearest face per pixel (largest 1 / z > 0).
-  for (const FaceInView& f : in_view) {
-    const cv::Rect roi = BoundingRoi(f.polygon, width, height);
-    if (roi.area() == 0) continue;
-    const cv::Mat mask = RasterMask(f.polygon, roi);
-    for (int y = 0; y < roi.height; ++y) {
-      const uchar* m = mask.ptr<uchar>(y);
-      const int py = roi.y + y;
-      int* ids = out.face_id.ptr<int>(py);
-      double* iz = inv_depth.ptr<double>(py);
-      const double row = f.inv_z.y() * py + f.inv_z.z();
-      for (int x = 0; x < roi.width; ++x) {
-        if (!m[x]) continue;
-        const int px = roi.x + x;
-        const double z_inv = f.inv_z.x() * px + row;
-        if (z_inv > iz[px]) {
-          iz[px] = z_inv;
-          ids[px] = f.index;
-        }
-      }
-    }
-  }
+  DepthPass(in_view, &out.face_id, &inv_depth);
 
   std::vector<const FaceInView*> by_index(model.faces().size(), nullptr);
   for (const FaceInView& f : in_view) by_index[f.index] = &f;
