@@ -219,6 +219,52 @@ ColmapTextModel AcceptedModel(const std::vector<TrajectoryImage>& images,
   return model;
 }
 
+// Localizes one image of the trajectory from its (perturbed) prior; the
+// record of results.jsonl.
+nlohmann::json LocalizeImage(const TrajectoryOptions& options, const TrajectoryImage& image,
+                             int index, const std::string& key, const std::string& viz_dir) {
+  const CameraListEntry& e = *image.entry;
+  const PosePerturbation noisy =
+      PerturbPose(e.cam_from_world, options.prior_noise_m, options.prior_noise_deg,
+                  options.prior_seed, static_cast<uint64_t>(e.line));
+  LocalizeOptions lo = options.base;
+  lo.image_path = image.path;
+  lo.camera_file.clear();
+  lo.camera = e.camera;
+  lo.has_prior = true;
+  lo.prior_position = noisy.cam_from_world.Center();
+  lo.prior_radius_m = PriorRadius(options);
+  lo.has_prior_orientation = true;
+  lo.prior_cam_from_world = noisy.cam_from_world;
+  lo.out_file.clear();
+  lo.ground_truth = nullptr;
+  lo.viz_file.clear();
+  if (options.viz) {
+    std::string base = BaseName(e.image_path);
+    base = base.substr(0, base.find_last_of('.'));
+    lo.viz_file = JoinPath(viz_dir, std::to_string(index) + "_" + base + ".png");
+  }
+  const LocalizeResult result = Localize(lo);
+
+  nlohmann::json rec;
+  rec["image"] = e.image_path;
+  rec["index"] = index;
+  rec["line"] = e.line;
+  nlohmann::json prior = PoseJson(noisy.cam_from_world);
+  prior["noise"] = {{"position_m", options.prior_noise_m},
+                    {"rotation_deg", options.prior_noise_deg},
+                    {"seed", options.prior_seed},
+                    {"stream", e.line},
+                    {"direction", Vec3Json(noisy.direction)},
+                    {"axis_camera", Vec3Json(noisy.axis)}};
+  prior["radius_m"] = lo.prior_radius_m;
+  rec["prior"] = prior;
+  rec["key"] = key;
+  const nlohmann::json fields = result.ToJson();
+  for (const auto& [k, v] : fields.items()) rec[k] = v;
+  return rec;
+}
+
 }  // namespace
 
 TrajectoryReport LocalizeTrajectory(const TrajectoryOptions& options) {
@@ -274,49 +320,10 @@ TrajectoryReport LocalizeTrajectory(const TrajectoryOptions& options) {
   int computed = 0;
   for (int i = 0; i < n; ++i) {
     if (!records[i].is_null()) continue;
-    const CameraListEntry& e = *images[i].entry;
-    const PosePerturbation noisy =
-        PerturbPose(e.cam_from_world, options.prior_noise_m, options.prior_noise_deg,
-                    options.prior_seed, static_cast<uint64_t>(e.line));
-    LocalizeOptions lo = options.base;
-    lo.image_path = images[i].path;
-    lo.camera_file.clear();
-    lo.camera = e.camera;
-    lo.has_prior = true;
-    lo.prior_position = noisy.cam_from_world.Center();
-    lo.prior_radius_m = PriorRadius(options);
-    lo.has_prior_orientation = true;
-    lo.prior_cam_from_world = noisy.cam_from_world;
-    lo.out_file.clear();
-    lo.ground_truth = nullptr;
-    lo.viz_file.clear();
-    if (options.viz) {
-      std::string base = BaseName(e.image_path);
-      base = base.substr(0, base.find_last_of('.'));
-      lo.viz_file = JoinPath(viz_dir, std::to_string(i) + "_" + base + ".png");
-    }
     Timer t;
-    const LocalizeResult result = Localize(lo);
+    records[i] = LocalizeImage(options, images[i], i, keys[i], viz_dir);
     computed_seconds += t.ElapsedSeconds();
     ++computed;
-
-    nlohmann::json rec;
-    rec["image"] = e.image_path;
-    rec["index"] = i;
-    rec["line"] = e.line;
-    nlohmann::json prior = PoseJson(noisy.cam_from_world);
-    prior["noise"] = {{"position_m", options.prior_noise_m},
-                      {"rotation_deg", options.prior_noise_deg},
-                      {"seed", options.prior_seed},
-                      {"stream", e.line},
-                      {"direction", Vec3Json(noisy.direction)},
-                      {"axis_camera", Vec3Json(noisy.axis)}};
-    prior["radius_m"] = lo.prior_radius_m;
-    rec["prior"] = prior;
-    rec["key"] = keys[i];
-    const nlohmann::json fields = result.ToJson();
-    for (const auto& [k, v] : fields.items()) rec[k] = v;
-    records[i] = std::move(rec);
     WriteResults(results_path, records);
     if (options.progress) progress.Update(++done);
   }
