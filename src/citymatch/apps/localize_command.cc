@@ -222,6 +222,18 @@ void AddLocalizeCommand(CLI::App* app, CommandList* commands) {
                   "and 0.01 deg)")
       ->capture_default_str();
   cmd->add_option("--method", lo.method, "matching method")->capture_default_str();
+  cmd->add_option("--min-inliers", lo.min_inliers, "acceptance: PnP inliers at least")
+      ->capture_default_str();
+  cmd->add_option("--min-inlier-spread", lo.min_inlier_spread,
+                  "acceptance: the inliers' smaller principal std at least this fraction of the "
+                  "image diagonal")
+      ->capture_default_str();
+  cmd->add_option("--max-center-std", lo.max_center_std_m,
+                  "acceptance: largest per-axis std of the camera centre (m)")
+      ->capture_default_str();
+  cmd->add_option("--max-rotation-std", lo.max_rotation_std_deg,
+                  "acceptance: largest rotation std (deg)")
+      ->capture_default_str();
   cmd->add_option("--estimator", lo.estimator, "PnP estimator: opencv or magsac")
       ->check(CLI::IsMember({"opencv", "magsac"}))
       ->capture_default_str();
