@@ -74,8 +74,9 @@ int RunBenchRender(const BenchRenderOptions& o) {
   Rendering r;
   const BenchTimes t_mip =
       TimeRuns(o.repeat, [&] { r = RenderView(model, camera, pair.cam_from_world, mip); });
+  Rendering r0;  // kept like `r`, so both allocate alike
   const BenchTimes t_l0 =
-      TimeRuns(o.repeat, [&] { RenderView(model, camera, pair.cam_from_world, level0); });
+      TimeRuns(o.repeat, [&] { r0 = RenderView(model, camera, pair.cam_from_world, level0); });
   std::printf("render %dx%d, %zu faces (%d textured), %d textured pixels; model load %.3f s\n",
               camera.width, camera.height, model.faces().size(), textured,
               cv::countNonZero(r.valid), load_s);

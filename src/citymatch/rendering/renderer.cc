@@ -169,7 +169,7 @@ inline void ShadePixel(const RenderFace& face, const Eigen::Matrix3d& h, double 
 }
 
 // The nearest face per pixel (largest 1 / z > 0): its index and inverse
-// depth.
+// depth (float).
 void DepthPass(const std::vector<FaceInView>& in_view, cv::Mat* face_id, cv::Mat* inv_depth) {
   const int width = face_id->cols, height = face_id->rows;
   for (const FaceInView& f : in_view) {
@@ -180,12 +180,13 @@ void DepthPass(const std::vector<FaceInView>& in_view, cv::Mat* face_id, cv::Mat
       const uchar* m = mask.ptr<uchar>(y);
       const int py = roi.y + y;
       int* ids = face_id->ptr<int>(py);
-      double* iz = inv_depth->ptr<double>(py);
+      float* iz = inv_depth->ptr<float>(py);
       const double row = f.inv_z.y() * py + f.inv_z.z();
       for (int x = 0; x < roi.width; ++x) {
         if (!m[x]) continue;
         const int px = roi.x + x;
-        const double z_inv = f.inv_z.x() * px + row;
+        // Float (1e-7 relative) orders planes metres apart at street range.
+        const float z_inv = static_cast<float>(f.inv_z.x() * px + row);
         if (z_inv > iz[px]) {
           iz[px] = z_inv;
           ids[px] = f.index;
@@ -216,7 +217,7 @@ Rendering RenderPinhole(const RenderModel& model, const Camera& pinhole,
   out.camera = pinhole;
   out.cam_from_world = cam_from_world;
   out.face_id = cv::Mat(height, width, CV_32S, cv::Scalar(-1));
-  cv::Mat inv_depth = cv::Mat::zeros(height, width, CV_64F);
+  cv::Mat inv_depth = cv::Mat::zeros(height, width, CV_32F);
   DepthPass(in_view, &out.face_id, &inv_depth);
 
   std::vector<const FaceInView*> by_index(model.faces().size(), nullptr);
@@ -228,7 +229,7 @@ Rendering RenderPinhole(const RenderModel& model, const Camera& pinhole,
   cv::parallel_for_(cv::Range(0, height), [&](const cv::Range& rows) {
     for (int y = rows.start; y < rows.end; ++y) {
       const int* ids = out.face_id.ptr<int>(y);
-      const double* iz = inv_depth.ptr<double>(y);
+      const float* iz = inv_depth.ptr<float>(y);
       cv::Vec3b* px = out.image.ptr<cv::Vec3b>(y);
       float* depth = out.depth.ptr<float>(y);
       uchar* valid = out.valid.ptr<uchar>(y);
