@@ -233,6 +233,60 @@ std::vector<T> Subset(const std::vector<T>& v, const std::vector<int>& idx) {
   return out;
 }
 
+// The plausible hypothesis with most inliers from minimal samples (P3P on
+// 4 points of the centred problem); false when none is plausible.
+bool PlausibleRansac(const std::vector<Eigen::Vector2d>& points2d,
+                     const std::vector<Eigen::Vector3d>& points3d, const Camera& camera,
+                     const Eigen::Vector3d& origin, const RobustAbsolutePoseOptions& options,
+                     Rigid3d* best, std::vector<int>* best_inliers) {
+  const int n = static_cast<int>(points2d.size());
+  if (n < 4) return false;
+  cv::Mat k(3, 3, CV_64F);
+  for (int i = 0; i < 9; ++i) k.at<double>(i / 3, i % 3) = camera.K(i / 3, i % 3);
+  cv::RNG rng(options.seed);
+  const double th = options.pnp.ransac.max_error;
+  bool found = false;
+  for (int it = 0; it < options.plausible_iterations; ++it) {
+    int idx[4];
+    for (int j = 0; j < 4; ++j) {
+      bool again = true;
+      while (again) {
+        idx[j] = rng.uniform(0, n);
+        again = false;
+        for (int q = 0; q < j; ++q) again |= idx[q] == idx[j];
+      }
+    }
+    std::vector<cv::Point3d> obj;
+    std::vector<cv::Point2d> img;
+    for (int j : idx) {
+      const Eigen::Vector3d x = points3d[j] - origin;
+      obj.emplace_back(x.x(), x.y(), x.z());
+      img.emplace_back(points2d[j].x(), points2d[j].y());
+    }
+    cv::Mat rvec, tvec;
+    bool ok = false;
+    try {
+      ok = cv::solvePnP(obj, img, k, camera.distortion, rvec, tvec, false, cv::SOLVEPNP_AP3P);
+    } catch (const cv::Exception&) {
+      ok = false;
+    }
+    if (!ok) continue;
+    const Eigen::Matrix3d r = RotationFromAngleAxis(
+        Eigen::Vector3d(rvec.at<double>(0), rvec.at<double>(1), rvec.at<double>(2)));
+    const Eigen::Vector3d t(tvec.at<double>(0), tvec.at<double>(1), tvec.at<double>(2));
+    if (!r.allFinite() || !t.allFinite()) continue;
+    const Rigid3d pose(r, t - r * origin);
+    if (!options.plausible(pose)) continue;
+    std::vector<int> inl = InliersUnder(points2d, points3d, camera, pose, origin, th);
+    if (!found || inl.size() > best_inliers->size()) {
+      *best = pose;
+      *best_inliers = std::move(inl);
+      found = true;
+    }
+  }
+  return found;
+}
+
 }  // namespace
 
 RobustAbsolutePoseReport EstimateAbsolutePoseRobust(const std::vector<Eigen::Vector2d>& points2d,
@@ -252,6 +306,23 @@ RobustAbsolutePoseReport EstimateAbsolutePoseRobust(const std::vector<Eigen::Vec
   const Eigen::Vector3d origin = CentroidOf(points3d);
   Rigid3d pose = est.cam_from_world;
   std::vector<int> inliers = InliersUnder(points2d, points3d, camera, pose, origin, th);
+  const auto plausible = [&](const Rigid3d& p) {
+    return !options.plausible || options.plausible(p);
+  };
+  if (options.plausible) {
+    if (!plausible(pose)) inliers.clear();
+    Rigid3d alt;
+    std::vector<int> alt_inliers;
+    if (PlausibleRansac(points2d, points3d, camera, origin, options, &alt, &alt_inliers) &&
+        alt_inliers.size() > inliers.size()) {
+      pose = alt;
+      inliers = std::move(alt_inliers);
+    }
+    if (inliers.empty()) {
+      out.failure = "no plausible pose hypothesis";
+      return out;
+    }
+  }
   std::map<int, std::vector<int>> by_group;
   for (size_t i = 0; i < groups.size(); ++i) by_group[groups[i]].push_back(static_cast<int>(i));
   for (const auto& [group, idx] : by_group) {
@@ -261,6 +332,7 @@ RobustAbsolutePoseReport EstimateAbsolutePoseRobust(const std::vector<Eigen::Vec
     const AbsolutePoseReport r =
         EstimateAbsolutePose(Subset(points2d, idx), Subset(points3d, idx), camera, one);
     if (!r.success) continue;
+    if (!plausible(r.cam_from_world)) continue;
     std::vector<int> cand = InliersUnder(points2d, points3d, camera, r.cam_from_world, origin, th);
     if (cand.size() > inliers.size()) {
       inliers = std::move(cand);
@@ -268,7 +340,10 @@ RobustAbsolutePoseReport EstimateAbsolutePoseRobust(const std::vector<Eigen::Vec
     }
   }
   for (int round = 0; round < options.refine_rounds && inliers.size() >= 6; ++round) {
-    pose = RefineAbsolutePose(Subset(points2d, inliers), Subset(points3d, inliers), camera, pose);
+    const Rigid3d refined =
+        RefineAbsolutePose(Subset(points2d, inliers), Subset(points3d, inliers), camera, pose);
+    if (!plausible(refined)) break;
+    pose = refined;
     std::vector<int> next = InliersUnder(points2d, points3d, camera, pose, origin, th);
     const bool same = next == inliers;
     inliers = std::move(next);

@@ -1,6 +1,8 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -75,6 +77,14 @@ struct RobustAbsolutePoseOptions {
   int group_min_points = 6;
   int group_max_iterations = 200;
   int refine_rounds = 3;
+  // Set: only poses it accepts (a pose prior's ball, say) can win. Besides
+  // OpenCV's best hypothesis, a RANSAC over minimal samples (P3P on 4
+  // points) keeps the plausible hypothesis with most inliers, so a wrong
+  // but better-fitting solution far from the prior cannot hide the right
+  // one.
+  std::function<bool(const Rigid3d&)> plausible;
+  int plausible_iterations = 3000;
+  uint64_t seed = 1;
 };
 
 struct RobustAbsolutePoseReport {

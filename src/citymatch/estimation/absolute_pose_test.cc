@@ -145,3 +145,51 @@ TEST(AbsolutePose, CentroidKeepsDigits) {
 
 }  // namespace
 }  // namespace citymatch
+
+namespace citymatch {
+namespace {
+
+// Two consistent sets: 60 % of the points follow a pose 12 m away from the
+// truth, 40 % the truth. Without a prior the larger set wins; with a
+// plausibility test (a 3 m ball about the truth) the true pose does.
+TEST(AbsolutePoseRobust, PlausibilityLetsTheTruthBeatABiggerWrongSet) {
+  Scene s = MakeScene(300, 0.5, 0.0, 21);
+  Rigid3d wrong = s.cam_from_world;
+  const Eigen::Vector3d shift(12, -4, 1);
+  wrong.translation = -wrong.rotation * (s.cam_from_world.Center() + shift);
+  std::vector<Eigen::Vector2d> pixels = s.pixels;
+  int moved = 0;
+  for (size_t i = 0; i < pixels.size(); ++i) {
+    if (i % 5 < 3) {
+      const Eigen::Vector3d x = wrong * s.world[i];
+      if (x.z() <= 0) continue;
+      pixels[i] = s.camera.Project(x);
+      ++moved;
+    }
+  }
+  ASSERT_GT(moved, 150);
+  const std::vector<int> groups(pixels.size(), 0);
+  RobustAbsolutePoseOptions o;
+  o.pnp.ransac.max_error = 4.0;
+  const RobustAbsolutePoseReport free =
+      EstimateAbsolutePoseRobust(pixels, s.world, groups, s.camera, o);
+  ASSERT_TRUE(free.success);
+  EXPECT_LT((free.cam_from_world.Center() - (s.cam_from_world.Center() + shift)).norm(), 0.5);
+  const Eigen::Vector3d c = s.cam_from_world.Center();
+  o.plausible = [c](const Rigid3d& p) { return (p.Center() - c).norm() <= 3.0; };
+  const RobustAbsolutePoseReport held =
+      EstimateAbsolutePoseRobust(pixels, s.world, groups, s.camera, o);
+  ASSERT_TRUE(held.success) << held.failure;
+  EXPECT_LT((held.cam_from_world.Center() - c).norm(), 0.05);
+  EXPECT_GE(held.inliers.size(), 100u);
+  EXPECT_LT(held.inliers.size(), free.inliers.size());
+  // Nothing plausible: a failure, not a pose.
+  o.plausible = [](const Rigid3d&) { return false; };
+  const RobustAbsolutePoseReport none =
+      EstimateAbsolutePoseRobust(pixels, s.world, groups, s.camera, o);
+  EXPECT_FALSE(none.success);
+  EXPECT_FALSE(none.failure.empty());
+}
+
+}  // namespace
+}  // namespace citymatch

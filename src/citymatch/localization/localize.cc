@@ -179,6 +179,13 @@ RobustAbsolutePoseOptions PoseOptions(const LocalizeOptions& options) {
   o.pnp.ransac.max_iterations = options.ransac_iterations;
   o.pnp.ransac.confidence = options.ransac_confidence;
   o.group_min_points = std::max(6, options.min_facade_inliers);
+  if (options.has_prior) {
+    // Hypotheses outside the prior ball cannot win (they would be rejected
+    // afterwards and hide a plausible one).
+    const Eigen::Vector3d c = options.prior_position;
+    const double r = options.prior_radius_m;
+    o.plausible = [c, r](const Rigid3d& pose) { return (pose.Center() - c).norm() <= r; };
+  }
   return o;
 }
 
