@@ -310,7 +310,11 @@ RobustAbsolutePoseReport EstimateAbsolutePoseRobust(const std::vector<Eigen::Vec
     return !options.plausible || options.plausible(p);
   };
   if (options.plausible) {
-    if (!plausible(pose)) inliers.clear();
+    if (!plausible(pose)) {
+      out.implausible_inliers = static_cast<int>(inliers.size());
+      out.implausible_pose = pose;
+      inliers.clear();
+    }
     Rigid3d alt;
     std::vector<int> alt_inliers;
     if (PlausibleRansac(points2d, points3d, camera, origin, options, &alt, &alt_inliers) &&

@@ -92,6 +92,10 @@ struct RobustAbsolutePoseReport {
   std::string failure;
   Rigid3d cam_from_world;
   std::vector<int> inliers;  // indices, under cam_from_world
+  // With a plausibility test: OpenCV's best hypothesis when the test
+  // rejected it, and its inlier count (0 when it passed).
+  int implausible_inliers = 0;
+  Rigid3d implausible_pose;
 };
 
 RobustAbsolutePoseReport EstimateAbsolutePoseRobust(const std::vector<Eigen::Vector2d>& points2d,

@@ -183,6 +183,9 @@ TEST(AbsolutePoseRobust, PlausibilityLetsTheTruthBeatABiggerWrongSet) {
   EXPECT_LT((held.cam_from_world.Center() - c).norm(), 0.05);
   EXPECT_GE(held.inliers.size(), 100u);
   EXPECT_LT(held.inliers.size(), free.inliers.size());
+  // The rejected best fit is reported, for the failure message.
+  EXPECT_GT(held.implausible_inliers, static_cast<int>(held.inliers.size()));
+  EXPECT_LT((held.implausible_pose.Center() - (c + shift)).norm(), 1.0);
   // Nothing plausible: a failure, not a pose.
   o.plausible = [](const Rigid3d&) { return false; };
   const RobustAbsolutePoseReport none =

@@ -215,7 +215,21 @@ LocalizeResult LocalizeFromCorrespondences(const PooledCorrespondences& corr,
   // The facades are the coplanar groups of the robust estimate.
   const RobustAbsolutePoseReport est = EstimateAbsolutePoseRobust(
       corr.points2d, corr.points3d, corr.facade, camera, PoseOptions(options));
-  if (!est.success) return finish(result, "PnP + RANSAC failed: " + est.failure);
+  // The best fit lay outside the prior ball and nothing inside it is
+  // acceptable: say so, not just that too few inliers were left.
+  const auto outside_prior = [&](int inside) {
+    if (est.implausible_inliers < std::max(options.min_inliers, inside + 1)) return std::string();
+    const double d = (est.implausible_pose.Center() - options.prior_position).norm();
+    return Fmt("implausible pose: the best fit puts the camera centre %.1f m from the prior "
+               "position (radius %.1f m)",
+               d, options.prior_radius_m) +
+           " with " + std::to_string(est.implausible_inliers) + " inliers; within it only " +
+           std::to_string(inside);
+  };
+  if (!est.success) {
+    const std::string why = outside_prior(0);
+    return finish(result, why.empty() ? "PnP + RANSAC failed: " + est.failure : why);
+  }
   const Rigid3d& pose = est.cam_from_world;
   result.num_inliers = static_cast<int>(est.inliers.size());
   for (int i : est.inliers) {
@@ -223,8 +237,11 @@ LocalizeResult LocalizeFromCorrespondences(const PooledCorrespondences& corr,
     if (f >= 0 && f < static_cast<int>(result.facades.size())) ++result.facades[f].inliers;
   }
   if (result.num_inliers < options.min_inliers) {
-    return finish(result, "too few inliers: " + std::to_string(result.num_inliers) + " of " +
-                              std::to_string(n) + ", need " + std::to_string(options.min_inliers));
+    const std::string why = outside_prior(result.num_inliers);
+    return finish(result, why.empty() ? "too few inliers: " + std::to_string(result.num_inliers) +
+                                            " of " + std::to_string(n) + ", need " +
+                                            std::to_string(options.min_inliers)
+                                      : why);
   }
   std::vector<Eigen::Vector2d> p2;
   std::vector<Eigen::Vector3d> p3;
