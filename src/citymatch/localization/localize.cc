@@ -620,7 +620,13 @@ class RenderLocalizer {
  public:
   RenderLocalizer(const LocalizeOptions& options, const FacadeSet& facades, const Camera& camera,
                   const cv::Mat& image)
-      : options_(options), camera_(camera), image_(image), model_(LoadRenderModel(facades)) {
+      : options_(options),
+        camera_(camera),
+        image_(image),
+        model_ptr_(options.render_model
+                       ? options.render_model
+                       : std::make_shared<const RenderModel>(LoadRenderModel(facades))),
+        model_(*model_ptr_) {
     MethodOptions mo = LocalizeMethodOptions(options);
     match_options_.max_side = mo.resize;  // the crops are capped at the reference size
     mo.resize = 0;
@@ -642,7 +648,8 @@ class RenderLocalizer {
   const LocalizeOptions& options_;
   const Camera& camera_;
   const cv::Mat& image_;
-  const RenderModel model_;
+  const std::shared_ptr<const RenderModel> model_ptr_;
+  const RenderModel& model_;
   std::unique_ptr<Method> method_;
   RenderMatchOptions match_options_;
   cv::Rect crop_;  // of the first round
@@ -767,7 +774,11 @@ LocalizeResult Localize(const LocalizeOptions& options) {
   Timer total;
   // A texture_coords.json may list more faces than the folder has textures
   // (the seed's lists 37, ships 10); only textured faces can be matched.
-  const FacadeSet facades = LoadFacadeSet(options.facades_dir, /*require_images=*/false);
+  const std::shared_ptr<const FacadeSet> loaded =
+      options.facade_set ? options.facade_set
+                         : std::make_shared<const FacadeSet>(
+                               LoadFacadeSet(options.facades_dir, /*require_images=*/false));
+  const FacadeSet& facades = *loaded;
   Camera camera;
   const cv::Mat image = LoadCameraImage(options, &camera);
   const std::string reference = options.reference == "auto"

@@ -1,6 +1,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -88,6 +89,11 @@ struct LocalizeOptions {
   double max_center_std_m = 5.0;  // largest per-axis std of the centre
   double max_rotation_std_deg = 3.0;
   double max_condition = 1e12;  // of the scaled J^T J
+
+  // Loaded once by a caller that localizes many images (a trajectory):
+  // used instead of reading facades_dir again. Null: read here.
+  std::shared_ptr<const FacadeSet> facade_set;
+  std::shared_ptr<const RenderModel> render_model;
 
   // Texture features may be cached on disk (empty: memory only).
   std::string feature_cache_dir;

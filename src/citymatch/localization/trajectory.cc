@@ -282,7 +282,15 @@ TrajectoryReport LocalizeTrajectory(const TrajectoryOptions& options) {
   const std::vector<TrajectoryImage> images = SelectImages(options, entries);
   // The facades folder is read once here too, so that a bad folder fails
   // before the first image rather than inside it.
-  LoadFacadeSet(options.base.facades_dir, /*require_images=*/false);
+  // Loaded once for every image: the facades and, for the render
+  // reference, the render model (textures and their pyramids).
+  TrajectoryOptions run = options;
+  run.base.facade_set = std::make_shared<const FacadeSet>(
+      LoadFacadeSet(options.base.facades_dir, /*require_images=*/false));
+  if (run.base.reference != "texture") {
+    run.base.render_model =
+        std::make_shared<const RenderModel>(LoadRenderModel(*run.base.facade_set));
+  }
   const nlohmann::json config = RunConfig(options);
   const std::string config_dump = config.dump();
 
@@ -321,7 +329,7 @@ TrajectoryReport LocalizeTrajectory(const TrajectoryOptions& options) {
   for (int i = 0; i < n; ++i) {
     if (!records[i].is_null()) continue;
     Timer t;
-    records[i] = LocalizeImage(options, images[i], i, keys[i], viz_dir);
+    records[i] = LocalizeImage(run, images[i], i, keys[i], viz_dir);
     computed_seconds += t.ElapsedSeconds();
     ++computed;
     WriteResults(results_path, records);
