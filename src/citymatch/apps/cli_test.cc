@@ -173,7 +173,7 @@ namespace {
 TEST(Cli, EvalTumXFeatLighterGlueMarksReconstructedWeights) {
   for (const char* f : {"xfeat.pt", "lighterglue_L3.pt"}) {
     if (!fs::exists(kShared + "/weights/" + f)) {
-      GTEST_SKIP() << kShared << "/weights/" << f << " is absent";
+      FAIL() << "shared test data missing: " << kShared << "/weights/" << f << " is absent";
     }
   }
   const std::string out = TempDir("tum_xfeat_lg");

@@ -114,7 +114,9 @@ TEST(SuperPoint, ParityWithSyntheticWeights) {
 }
 
 TEST(SuperPoint, ParityWithApproxWeights) {
-  if (!std::ifstream(kApproxWeights).good()) GTEST_SKIP() << "no " << kApproxWeights;
+  if (!std::ifstream(kApproxWeights).good())
+    FAIL() << "shared test data missing: "
+           << "no " << kApproxWeights;
   const StateDict w = ReadCheckpoint(kApproxWeights);
   const cv::Mat gray = RgbToGrayFloat(CropRgb());
   const nlohmann::json configs = Meta()["configs"];

@@ -335,7 +335,9 @@ TEST(LocalizeFromCorrespondences, GoodCorrespondencesOnTwoFacades) {
 // A real car image: either a pose with a covariance or a clear reason.
 TEST(LocalizeTum, CarImageGivesPoseOrReason) {
   const std::string pairs_file = JoinPath(kTum, "pairs_offline.txt");
-  if (!FileExists(pairs_file)) GTEST_SKIP() << "no " << pairs_file;
+  if (!FileExists(pairs_file))
+    FAIL() << "shared test data missing: "
+           << "no " << pairs_file;
   const std::vector<TumPair> pairs = ReadTumPairs(pairs_file);
   ASSERT_FALSE(pairs.empty());
   const TumPair& p = pairs.front();

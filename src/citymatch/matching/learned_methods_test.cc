@@ -34,7 +34,7 @@ double TransferError(const Eigen::Matrix3d& h, const Eigen::Vector2d& p0,
 TEST(LearnedMethods, XFeatLighterGlueEqualsItsPartsAndFindsTheBoatHomography) {
   for (const char* f : {"xfeat.pt", "lighterglue_L3.pt"}) {
     if (!std::filesystem::exists(kShared + "/weights/" + f)) {
-      GTEST_SKIP() << kShared << "/weights/" << f << " is absent";
+      FAIL() << "shared test data missing: " << kShared << "/weights/" << f << " is absent";
     }
   }
   SetWeightsDir(kShared + "/weights");

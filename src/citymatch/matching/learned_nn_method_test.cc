@@ -21,7 +21,9 @@ const std::string kShared = CITYMATCH_SHARED_DIR;
 std::string ApproxWeightsDir() { return kShared + "/weights"; }
 
 TEST(LearnedNnMethod, SuperPointNnOnBoat) {
-  if (!fs::exists(kShared + "/weights/superpoint_v1_approx.pth")) GTEST_SKIP() << "absent: " << kShared + "/weights/superpoint_v1_approx.pth";
+  if (!fs::exists(kShared + "/weights/superpoint_v1_approx.pth"))
+    FAIL() << "shared test data missing: "
+           << "absent: " << kShared + "/weights/superpoint_v1_approx.pth";
   SetWeightsDir(ApproxWeightsDir());
   MethodOptions options;
   options.resize = 0;  // original 850x680
@@ -47,7 +49,9 @@ TEST(LearnedNnMethod, SuperPointNnOnBoat) {
 }
 
 TEST(LearnedNnMethod, KeypointsInOriginalResolution) {
-  if (!fs::exists(kShared + "/weights/superpoint_v1_approx.pth")) GTEST_SKIP() << "absent: " << kShared + "/weights/superpoint_v1_approx.pth";
+  if (!fs::exists(kShared + "/weights/superpoint_v1_approx.pth"))
+    FAIL() << "shared test data missing: "
+           << "absent: " << kShared + "/weights/superpoint_v1_approx.pth";
   SetWeightsDir(ApproxWeightsDir());
   const cv::Mat im = LoadImageRGB(kShared + "/data/boat/boat1.png");
   MethodOptions small;

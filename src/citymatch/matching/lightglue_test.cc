@@ -205,7 +205,9 @@ Features FeaturesFrom(const StateDict& fx, const std::string& side) {
 }
 
 TEST(LightGlue, LighterGlueL3RealWeightsParity) {
-  if (!std::ifstream(kL3Weights).good()) GTEST_SKIP() << "weights absent: " << kL3Weights;
+  if (!std::ifstream(kL3Weights).good())
+    FAIL() << "shared test data missing: "
+           << "weights absent: " << kL3Weights;
   const StateDict w = ReadCheckpoint(kL3Weights);
   const LightGlue lg(w, {"xfeat"});
   EXPECT_EQ(lg.num_layers(), 3);
@@ -215,7 +217,9 @@ TEST(LightGlue, LighterGlueL3RealWeightsParity) {
 }
 
 TEST(LightGlue, LighterGlueL3CannotStopEarly) {
-  if (!std::ifstream(kL3Weights).good()) GTEST_SKIP() << "weights absent: " << kL3Weights;
+  if (!std::ifstream(kL3Weights).good())
+    FAIL() << "shared test data missing: "
+           << "weights absent: " << kL3Weights;
   const StateDict w = ReadCheckpoint(kL3Weights);
   LightGlueOptions o{"xfeat"};
   o.depth_confidence = 0.95;

@@ -213,7 +213,7 @@ class RealWeights : public ::testing::TestWithParam<std::string> {};
 TEST_P(RealWeights, KeyCountsAndSums) {
   const std::string name = GetParam();
   const std::string path = SharedWeights() + "/" + name;
-  if (!fs::exists(path)) GTEST_SKIP() << path << " absent";
+  if (!fs::exists(path)) FAIL() << "shared test data missing: " << path << " absent";
   const nlohmann::json& want = Expected()["real"][name];
   ASSERT_FALSE(want.is_null());
   const auto start = std::chrono::steady_clock::now();
@@ -248,7 +248,9 @@ INSTANTIATE_TEST_SUITE_P(Shared, RealWeights,
 
 TEST(Checkpoint, SuperPointHasTheMagicLeapLayout) {
   const std::string path = SharedWeights() + "/superpoint_v1_approx.pth";
-  if (!fs::exists(path)) GTEST_SKIP() << "absent: " << path;
+  if (!fs::exists(path))
+    FAIL() << "shared test data missing: "
+           << "absent: " << path;
   const StateDict sd = ReadCheckpoint(path);
   ASSERT_EQ(sd.size(), 24u);
   EXPECT_EQ(sd.at("conv1a.weight").sizes().vec(), (std::vector<int64_t>{64, 1, 3, 3}));

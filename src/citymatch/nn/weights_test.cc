@@ -137,7 +137,9 @@ TEST_F(WeightsEnv, MissingFileMessage) {
 }
 
 TEST_F(WeightsEnv, SharedFilesMatchTheReadme) {
-  if (!fs::exists(SharedWeights() + "/xfeat.pt")) GTEST_SKIP() << "absent: " << SharedWeights() << "/xfeat.pt";
+  if (!fs::exists(SharedWeights() + "/xfeat.pt"))
+    FAIL() << "shared test data missing: "
+           << "absent: " << SharedWeights() << "/xfeat.pt";
   EXPECT_EQ(Sha256File(SharedWeights() + "/aliked-n16.pth"),
             "5be8704840ed662d9d8c561bf7279c222092674e7eb05fd0feab94899e9d82f2");
   EXPECT_EQ(Sha256File(SharedWeights() + "/aliked-t16.pth"),
@@ -168,7 +170,9 @@ TEST_F(WeightsEnv, SharedFilesMatchTheReadme) {
 
 TEST_F(WeightsEnv, CorruptedCopyFailsVerify) {
   const std::string src = SharedWeights() + "/aliked-t16.pth";
-  if (!fs::exists(src)) GTEST_SKIP() << "absent: " << src;
+  if (!fs::exists(src))
+    FAIL() << "shared test data missing: "
+           << "absent: " << src;
   const fs::path copy = root_ / "flag" / "aliked-t16.pth";
   fs::copy_file(src, copy);
   fs::permissions(copy, fs::perms::owner_write, fs::perm_options::add);
