@@ -4,28 +4,21 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <map>
 #include <opencv2/calib3d.hpp>
 
-#include "citymatch/cache/feature_cache.h"
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
-#include "citymatch/core/log.h"
 #include "citymatch/core/timer.h"
 #include "citymatch/estimation/absolute_pose.h"
 #include "citymatch/estimation/absolute_pose_covariance.h"
 #include "citymatch/geometry/polygon.h"
 #include "citymatch/image/image.h"
-#include "citymatch/matching/render_match.h"
-#include "citymatch/rendering/renderer.h"
-#include "citymatch/viz/match_image.h"
-#include "citymatch/viz/plot.h"
-#include "citymatch/viz/render_overlay.h"
+#include "citymatch/localization/localize_internal.h"
 
 namespace citymatch {
-namespace {
+namespace localize_internal {
 
-std::string Fmt(const char* fmt, double a, double b = 0) {
+std::string Fmt(const char* fmt, double a, double b) {
   char buf[200];
   std::snprintf(buf, sizeof(buf), fmt, a, b);
   return buf;
@@ -43,7 +36,32 @@ LocalizeResult Fail(LocalizeResult r, const std::string& reason) {
   return r;
 }
 
-}  // namespace
+// The matches of one plane that one homography verifies (all of them when
+// the filter is off, none when too few agree).
+std::vector<uchar> VerifyOnPlane(const std::vector<cv::Point2d>& src,
+                                 const std::vector<cv::Point2d>& dst,
+                                 const LocalizeOptions& options) {
+  std::vector<uchar> keep(src.size(), 1);
+  if (options.homography_threshold_px <= 0) return keep;
+  if (static_cast<int>(src.size()) < std::max(4, options.min_facade_inliers)) {
+    keep.assign(src.size(), 0);
+    return keep;
+  }
+  cv::Mat mask;
+  const cv::Mat h = cv::findHomography(src, dst, cv::RANSAC, options.homography_threshold_px, mask,
+                                       10000, 0.9999);
+  if (h.empty() || cv::countNonZero(mask) < options.min_facade_inliers) {
+    keep.assign(src.size(), 0);
+    return keep;
+  }
+  for (size_t i = 0; i < src.size(); ++i) keep[i] = mask.at<uchar>(static_cast<int>(i));
+  return keep;
+}
+
+}  // namespace localize_internal
+
+using localize_internal::Fail;
+using localize_internal::Fmt;
 
 nlohmann::json LocalizeResult::ToJson() const {
   nlohmann::json j;
@@ -267,34 +285,6 @@ LocalizeResult LocalizeFromCorrespondences(const PooledCorrespondences& corr,
 
 namespace {
 
-// The facades a localization matches against: those with a texture, and,
-// with a prior, near it and facing it.
-struct Candidates {
-  std::vector<std::string> names;
-  std::vector<Eigen::Vector3d> normals, points;  // one ring point each
-};
-
-Candidates SelectCandidates(const FacadeSet& facades, const LocalizeOptions& options) {
-  Candidates c;
-  for (const auto& [name, face] : facades.faces) {
-    if (!facades.image_paths.count(name)) continue;
-    const std::vector<Eigen::Vector3d> ring = OpenRing(face.xyz);
-    const Eigen::Vector3d normal = RingNormal(ring);
-    if (options.has_prior) {
-      if (DistanceToPolygon(ring, options.prior_position) >
-          options.prior_radius_m + options.candidate_range_m) {
-        continue;
-      }
-      // Facing: some point of the prior ball is on the facade's front side.
-      if (normal.dot(options.prior_position - ring[0]) < -options.prior_radius_m) continue;
-    }
-    c.names.push_back(name);
-    c.normals.push_back(normal);
-    c.points.push_back(ring[0]);
-  }
-  return c;
-}
-
 // Camera, image and option checks; Error naming what is wrong.
 cv::Mat LoadCameraImage(const LocalizeOptions& options, Camera* camera) {
   *camera = options.camera_file.empty() ? options.camera : ReadCameraJson(options.camera_file);
@@ -335,209 +325,6 @@ cv::Mat LoadCameraImage(const LocalizeOptions& options, Camera* camera) {
 // Matches the camera image to every candidate facade; per facade, the
 // matches inside its polygon that a texture->image homography verifies go
 // into the pool.
-// The image turned clockwise by `deg` (0, 90, 180, 270).
-cv::Mat TurnImage(const cv::Mat& image, int deg) {
-  if (deg == 0) return image;
-  cv::Mat out;
-  cv::rotate(image, out,
-             deg == 90    ? cv::ROTATE_90_CLOCKWISE
-             : deg == 180 ? cv::ROTATE_180
-                          : cv::ROTATE_90_COUNTERCLOCKWISE);
-  return out;
-}
-
-// The pixel of the original w x h image that pixel p of the image turned
-// clockwise by `deg` shows.
-Eigen::Vector2d UnturnPixel(const Eigen::Vector2d& p, int deg, int w, int h) {
-  switch (deg) {
-    case 90:
-      return {p.y(), h - 1 - p.x()};
-    case 180:
-      return {w - 1 - p.x(), h - 1 - p.y()};
-    case 270:
-      return {w - 1 - p.y(), p.x()};
-    default:
-      return p;
-  }
-}
-
-class FacadeMatcher {
- public:
-  // `rotation_deg`: the camera image is matched turned clockwise by this
-  // much; keypoints come back in the original image.
-  // `method` and `cache` are shared by the turns of one image (a texture is
-  // extracted once).
-  FacadeMatcher(const LocalizeOptions& options, const FacadeSet& facades, const Camera& camera,
-                const cv::Mat& image, int rotation_deg, const Method& method, FeatureCache& cache)
-      : options_(options),
-        facades_(facades),
-        camera_(camera),
-        image_(image),
-        rotation_deg_(rotation_deg),
-        turned_(TurnImage(image, rotation_deg)),
-        method_(&method),
-        cache_(cache) {
-    if (method_->needs_ground_truth() && options.ground_truth == nullptr) {
-      ThrowError("localize: method " + options.method + " needs ground truth (test use only)");
-    }
-    if (method_->sparse()) {
-      if (rotation_deg == 0) {
-        camera_features_ = cache_.Get(
-            options.image_path, [&] { return image_; }, *method_);
-      } else {
-        // The cache is keyed by the file: a turned image is extracted here.
-        auto entry = std::make_shared<FeatureCache::Entry>();
-        Timer t;
-        entry->features = method_->Extract(turned_);
-        entry->extract_seconds = t.ElapsedSeconds();
-        camera_features_ = entry;
-      }
-      seconds_extract += camera_features_->extract_seconds;
-    }
-  }
-
-  // The matches of facade `name` (all of them, for the picture); appends the
-  // verified ones to `pool` with facade index `index`; returns how many lay
-  // inside the polygon.
-  int MatchFacade(const std::string& name, int index, PairMatches* pm, PooledCorrespondences* pool);
-
-  double seconds_extract = 0.0, seconds_match = 0.0;
-
- private:
-  PairMatches MatchTexture(const std::string& name, const cv::Mat& texture);
-
-  const LocalizeOptions& options_;
-  const FacadeSet& facades_;
-  const Camera& camera_;
-  const cv::Mat& image_;
-  const int rotation_deg_;
-  const cv::Mat turned_;
-  const Method* method_;
-  FeatureCache& cache_;
-  std::shared_ptr<const FeatureCache::Entry> camera_features_;
-};
-
-PairMatches FacadeMatcher::MatchTexture(const std::string& name, const cv::Mat& texture) {
-  const std::string tex_path = facades_.ImagePath(name);
-  PairMatches pm;
-  if (method_->sparse()) {
-    const auto tf = cache_.Get(
-        tex_path, [&] { return texture; }, *method_);
-    seconds_extract += tf->extract_seconds;
-    Timer mt;
-    pm.matches = method_->MatchFeatures(tf->features, camera_features_->features);
-    seconds_match += mt.ElapsedSeconds();
-    pm.keypoints0 = tf->features.keypoints;
-    pm.keypoints1 = camera_features_->features.keypoints;
-    for (Eigen::Vector2d& p : pm.keypoints1) {
-      p = UnturnPixel(p, rotation_deg_, image_.cols, image_.rows);
-    }
-    return pm;
-  }
-  PairGroundTruth gt;
-  gt.face = &facades_.faces.at(name);
-  gt.texture_width = texture.cols;
-  gt.texture_height = texture.rows;
-  gt.camera = camera_;
-  if (options_.ground_truth) gt.cam_from_world = *options_.ground_truth;
-  if (rotation_deg_ != 0 && method_->needs_ground_truth()) {
-    ThrowError("localize: --rotations cannot be used with method " + options_.method);
-  }
-  Timer mt;
-  pm = method_->MatchPair(texture, turned_, &gt);
-  seconds_match += mt.ElapsedSeconds();
-  for (Eigen::Vector2d& p : pm.keypoints1) {
-    p = UnturnPixel(p, rotation_deg_, image_.cols, image_.rows);
-  }
-  return pm;
-}
-
-// The matches of one plane that one homography verifies (all of them when
-// the filter is off, none when too few agree).
-std::vector<uchar> VerifyOnPlane(const std::vector<cv::Point2d>& src,
-                                 const std::vector<cv::Point2d>& dst,
-                                 const LocalizeOptions& options) {
-  std::vector<uchar> keep(src.size(), 1);
-  if (options.homography_threshold_px <= 0) return keep;
-  if (static_cast<int>(src.size()) < std::max(4, options.min_facade_inliers)) {
-    keep.assign(src.size(), 0);
-    return keep;
-  }
-  cv::Mat mask;
-  const cv::Mat h = cv::findHomography(src, dst, cv::RANSAC, options.homography_threshold_px, mask,
-                                       10000, 0.9999);
-  if (h.empty() || cv::countNonZero(mask) < options.min_facade_inliers) {
-    keep.assign(src.size(), 0);
-    return keep;
-  }
-  for (size_t i = 0; i < src.size(); ++i) keep[i] = mask.at<uchar>(static_cast<int>(i));
-  return keep;
-}
-
-int FacadeMatcher::MatchFacade(const std::string& name, int index, PairMatches* pm,
-                               PooledCorrespondences* pool) {
-  const TexturedFace& face = facades_.faces.at(name);
-  const cv::Mat tex = LoadImageRGB(facades_.ImagePath(name));
-  *pm = MatchTexture(name, tex);
-  // Texture pixels outside the wall polygon (textures are rectangles,
-  // rings need not be) have no world point.
-  std::vector<Eigen::Vector2d> ring_px;
-  for (const Eigen::Vector2d& st : face.st) ring_px.push_back(PixelFromSt(st, tex.cols, tex.rows));
-  const TextureMapping mapping = TextureMapping::Seed(face);
-  std::vector<cv::Point2d> src, dst;
-  for (const Match& m : pm->matches) {
-    const Eigen::Vector2d& t = pm->keypoints0[m.i0];
-    if (!InsidePolygon2d(ring_px, t)) continue;
-    src.emplace_back(t.x(), t.y());
-    dst.emplace_back(pm->keypoints1[m.i1].x(), pm->keypoints1[m.i1].y());
-  }
-  const std::vector<uchar> keep = VerifyOnPlane(src, dst, options_);
-  for (size_t i = 0; i < src.size(); ++i) {
-    if (!keep[i]) continue;
-    pool->points2d.emplace_back(dst[i].x, dst[i].y);
-    pool->points3d.push_back(
-        mapping.WorldFromPixel(Eigen::Vector2d(src[i].x, src[i].y), tex.cols, tex.rows));
-    pool->facade.push_back(index);
-  }
-  return static_cast<int>(src.size());
-}
-
-// The matches of the facade with most inliers (then most matches), green
-// where they reproject within the threshold under the accepted pose (all
-// red when there is none).
-void WritePicture(const LocalizeOptions& options, const FacadeSet& facades, const Camera& camera,
-                  const cv::Mat& image, const Candidates& candidates,
-                  const std::vector<PairMatches>& kept, const LocalizeResult& result) {
-  size_t best = 0;
-  for (size_t f = 0; f < result.facades.size(); ++f) {
-    const auto score = [&](size_t k) {
-      return std::make_pair(result.facades[k].inliers, result.facades[k].matches);
-    };
-    if (score(f) > score(best)) best = f;
-  }
-  std::vector<bool> flags;
-  const PairMatches& pm = kept[best];
-  const TexturedFace& face = facades.faces.at(candidates.names[best]);
-  const cv::Mat tex = LoadImageRGB(facades.ImagePath(candidates.names[best]));
-  const TextureMapping mapping = TextureMapping::Seed(face);
-  for (const Match& m : pm.matches) {
-    bool ok = false;
-    if (result.success) {
-      const Eigen::Vector3d x =
-          result.cam_from_world * mapping.WorldFromPixel(pm.keypoints0[m.i0], tex.cols, tex.rows);
-      ok = x.z() > 0 &&
-           (camera.Project(x) - pm.keypoints1[m.i1]).norm() < options.ransac_threshold_px;
-    }
-    flags.push_back(ok);
-  }
-  DrawMatchesOptions dm;
-  dm.title = options.method + " | " + candidates.names[best];
-  dm.metric = result.success
-                  ? Fmt("localized, %.0f inliers, rmse %.2f px", result.num_inliers, result.rmse_px)
-                  : "failed: " + result.reason;
-  WriteImageRGB(options.viz_file,
-                DrawMatches(tex, image, pm.keypoints0, pm.keypoints1, pm.matches, flags, dm));
-}
 
 }  // namespace
 
@@ -546,229 +333,6 @@ MethodOptions LocalizeMethodOptions(const LocalizeOptions& options) {
   if (o.resize < 0) o.resize = ReferenceResize(options.method, Benchmark::kTum);
   return o;
 }
-
-namespace {
-
-// One pass of the texture reference with the image turned by `rotation_deg`.
-LocalizeResult LocalizeTexturesOnce(const LocalizeOptions& options, const FacadeSet& facades,
-                                    const Camera& camera, const cv::Mat& image,
-                                    const Candidates& candidates, int rotation_deg,
-                                    const Method& method, FeatureCache& cache,
-                                    std::vector<PairMatches>* kept) {
-  FacadeMatcher matcher(options, facades, camera, image, rotation_deg, method, cache);
-  PooledCorrespondences corr;
-  kept->assign(candidates.names.size(), PairMatches());
-  std::vector<int> matched(candidates.names.size(), 0);
-  for (size_t f = 0; f < candidates.names.size(); ++f) {
-    matched[f] = matcher.MatchFacade(candidates.names[f], static_cast<int>(f), &(*kept)[f], &corr);
-  }
-  LocalizeResult result = LocalizeFromCorrespondences(corr, candidates.names, candidates.normals,
-                                                      candidates.points, camera, options);
-  for (size_t f = 0; f < result.facades.size() && f < matched.size(); ++f) {
-    result.facades[f].verified = result.facades[f].matches;
-    result.facades[f].matches = matched[f];
-  }
-  result.seconds_extract = matcher.seconds_extract;
-  result.seconds_match = matcher.seconds_match;
-  result.rotation_deg = rotation_deg;
-  return result;
-}
-
-// Accepted beats failed; then more inliers.
-bool Better(const LocalizeResult& a, const LocalizeResult& b) {
-  if (a.success != b.success) return a.success;
-  return a.num_inliers > b.num_inliers;
-}
-
-LocalizeResult LocalizeTextures(const LocalizeOptions& options, const FacadeSet& facades,
-                                const Camera& camera, const cv::Mat& image) {
-  const Candidates candidates = SelectCandidates(facades, options);
-  LocalizeResult result;
-  if (candidates.names.empty()) {
-    return Fail(result, options.has_prior ? "no candidate facade within the prior radius "
-                                            "facing the prior position"
-                                          : "the facades folder holds no facade");
-  }
-  const MethodOptions method_options = LocalizeMethodOptions(options);
-  const std::unique_ptr<Method> method = CreateMethod(options.method, method_options);
-  FeatureCache cache(options.feature_cache_dir, MethodConfigString(options.method, method_options));
-  std::vector<PairMatches> kept;
-  double extract = 0, match = 0;
-  for (int k = 0; k < options.rotations; ++k) {
-    std::vector<PairMatches> k_kept;
-    LocalizeResult r = LocalizeTexturesOnce(options, facades, camera, image, candidates, 90 * k,
-                                            *method, cache, &k_kept);
-    extract += r.seconds_extract;
-    match += r.seconds_match;
-    if (k == 0 || Better(r, result)) {
-      result = std::move(r);
-      kept = std::move(k_kept);
-    }
-  }
-  result.seconds_extract = extract;
-  result.seconds_match = match;
-  result.num_candidates = static_cast<int>(candidates.names.size());
-  if (!options.viz_file.empty()) {
-    WritePicture(options, facades, camera, image, candidates, kept, result);
-  }
-  return result;
-}
-
-// The render reference: render at the prior, match, verify per face, PnP;
-// re-render at the estimate until it stops moving.
-class RenderLocalizer {
- public:
-  RenderLocalizer(const LocalizeOptions& options, const FacadeSet& facades, const Camera& camera,
-                  const cv::Mat& image)
-      : options_(options),
-        camera_(camera),
-        image_(image),
-        model_ptr_(options.render_model
-                       ? options.render_model
-                       : std::make_shared<const RenderModel>(LoadRenderModel(facades))),
-        model_(*model_ptr_) {
-    MethodOptions mo = LocalizeMethodOptions(options);
-    match_options_.max_side = mo.resize;  // the crops are capped at the reference size
-    mo.resize = 0;
-    method_ = CreateMethod(options.method, mo);
-    if (method_->needs_ground_truth()) {
-      ThrowError("localize: method " + options.method +
-                 " needs ground truth; it cannot match "
-                 "renders");
-    }
-  }
-
-  // Renders from `start` (the prior, or another estimate).
-  LocalizeResult Run(const Rigid3d& start);
-  void WritePicture(const LocalizeResult& result) const;
-
- private:
-  LocalizeResult Round(const Rendering& rendering);
-
-  const LocalizeOptions& options_;
-  const Camera& camera_;
-  const cv::Mat& image_;
-  const std::shared_ptr<const RenderModel> model_ptr_;
-  const RenderModel& model_;
-  std::unique_ptr<Method> method_;
-  RenderMatchOptions match_options_;
-  cv::Rect crop_;  // of the first round
-  ImageCropFeatures image_features_;
-  double seconds_extract_ = 0, seconds_match_ = 0, seconds_render_ = 0;
-};
-
-LocalizeResult RenderLocalizer::Round(const Rendering& rendering) {
-  RenderMatchOptions match_options = match_options_;
-  match_options.crop = crop_;
-  const RenderCorrespondences rc =
-      MatchImageToRendering(*method_, image_, model_, rendering, match_options, &image_features_);
-  crop_ = rc.crop;  // later rounds match in the same crop: the image is extracted once
-  seconds_extract_ += rc.matches.extract_seconds;
-  seconds_match_ += rc.matches.match_seconds;
-  // The textured faces in view are the facades of this round.
-  std::vector<int> slot(model_.faces().size(), -1);
-  std::vector<std::string> names;
-  std::vector<Eigen::Vector3d> normals, points;
-  for (size_t f = 0; f < model_.faces().size(); ++f) {
-    const RenderFace& face = model_.faces()[f];
-    if (!face.textured() || rendering.visible_pixels[f] == 0) continue;
-    slot[f] = static_cast<int>(names.size());
-    names.push_back(face.name);
-    normals.push_back(face.normal);
-    points.push_back(face.ring[0] + model_.offset());
-  }
-  // Per face, the render -> image homography verifies the matches.
-  PooledCorrespondences pool;
-  std::vector<int> matched(names.size(), 0);
-  for (size_t f = 0; f < slot.size(); ++f) {
-    if (slot[f] < 0) continue;
-    std::vector<cv::Point2d> src, dst;
-    std::vector<size_t> idx;
-    for (size_t i = 0; i < rc.face.size(); ++i) {
-      if (rc.face[i] != static_cast<int>(f)) continue;
-      src.emplace_back(rc.render_points[i].x(), rc.render_points[i].y());
-      dst.emplace_back(rc.image_points[i].x(), rc.image_points[i].y());
-      idx.push_back(i);
-    }
-    matched[slot[f]] = static_cast<int>(src.size());
-    const std::vector<uchar> keep = VerifyOnPlane(src, dst, options_);
-    for (size_t k = 0; k < idx.size(); ++k) {
-      if (!keep[k]) continue;
-      pool.points2d.push_back(rc.image_points[idx[k]]);
-      pool.points3d.push_back(rc.world_points[idx[k]]);
-      pool.facade.push_back(slot[f]);
-    }
-  }
-  LocalizeResult r;
-  if (names.empty()) {
-    r = Fail(r, "no textured facade in view at the prior");
-  } else {
-    r = LocalizeFromCorrespondences(pool, names, normals, points, camera_, options_);
-  }
-  for (size_t f = 0; f < r.facades.size() && f < matched.size(); ++f) {
-    r.facades[f].verified = r.facades[f].matches;
-    r.facades[f].matches = matched[f];
-  }
-  r.num_candidates = static_cast<int>(names.size());
-  return r;
-}
-
-LocalizeResult RenderLocalizer::Run(const Rigid3d& start) {
-  // The crop of the first run is kept by later runs from other starts (a
-  // sigma or so away): the image is extracted once per localization.
-  seconds_extract_ = seconds_match_ = seconds_render_ = 0;
-  Rigid3d at = start;
-  LocalizeResult best;
-  bool accepted = false;
-  for (int round = 0; round < options_.max_render_rounds; ++round) {
-    Timer t;
-    Rendering rendering = RenderView(model_, camera_, at);
-    seconds_render_ += t.ElapsedSeconds();
-    LocalizeResult r = Round(rendering);
-    r.render_rounds = round + 1;
-    if (!r.success) {
-      // A later round that fails keeps the pose of the one before.
-      if (!accepted) best = r;
-      break;
-    }
-    const double moved_m = (r.center - at.Center()).norm();
-    const double moved_deg = RotationErrorDeg(r.cam_from_world.rotation, at.rotation);
-    at = r.cam_from_world;
-    best = r;
-    accepted = true;
-    if (moved_m < options_.converged_m && moved_deg < options_.converged_deg) {
-      best.converged = true;
-      break;
-    }
-  }
-  best.reference = "render";
-  best.seconds_extract = seconds_extract_;
-  best.seconds_match = seconds_match_;
-  best.seconds_render = seconds_render_;
-  return best;
-}
-
-void RenderLocalizer::WritePicture(const LocalizeResult& result) const {
-  const Rendering at_prior = RenderView(model_, camera_, options_.prior_cam_from_world);
-  cv::Mat edges = image_.clone();
-  const int thick = std::max(2, image_.cols / 600);
-  DrawModelEdges(model_, camera_, options_.prior_cam_from_world, kOutlierColor, thick, &edges);
-  std::vector<Panel> panels = {{image_, "image"}, {at_prior.image, "render at the prior"}};
-  if (result.success) {
-    DrawModelEdges(model_, camera_, result.cam_from_world, kInlierColor, thick, &edges);
-    panels.push_back(
-        {RenderView(model_, camera_, result.cam_from_world).image, "render at the estimate"});
-  } else {
-    panels.push_back({cv::Mat(), "no estimate: " + result.reason});
-  }
-  char title[200];
-  std::snprintf(title, sizeof(title), "%s: prior (red)%s", options_.method.c_str(),
-                result.success ? ", estimate (green)" : "");
-  panels.push_back({edges, title});
-  WritePngRGB(options_.viz_file, PanelGrid(panels, 2, 2400));
-}
-
-}  // namespace
 
 LocalizeResult Localize(const LocalizeOptions& options) {
   Timer total;
@@ -784,50 +348,9 @@ LocalizeResult Localize(const LocalizeOptions& options) {
   const std::string reference = options.reference == "auto"
                                     ? (options.has_prior_orientation ? "render" : "texture")
                                     : options.reference;
-  LocalizeResult result;
-  if (reference == "render") {
-    RenderLocalizer renderer(options, facades, camera, image);
-    result = renderer.Run(options.prior_cam_from_world);
-    const double step =
-        options.prior_search_m < 0 ? options.prior_radius_m / 3.0 : options.prior_search_m;
-    // The prior's view can differ too much from the image (metres along
-    // the view change the scale; up and down the visible floors).
-    const Eigen::Vector3d offsets[] = {{0, 0, -1}, {0, 0, 1}, {-1, 0, 0},
-                                       {1, 0, 0},  {0, 1, 0}, {0, -1, 0}};
-    for (const Eigen::Vector3d& axis : offsets) {
-      if (result.success || !(step > 0)) break;
-      const Rigid3d& p = options.prior_cam_from_world;
-      // Moving the centre by d (camera axes) changes t by -d.
-      const Rigid3d start(p.rotation, p.translation - step * axis);
-      LocalizeResult r = renderer.Run(start);
-      if (!r.success) continue;
-      r.render_start_offset = step * axis;
-      r.seconds_extract += result.seconds_extract;
-      r.seconds_match += result.seconds_match;
-      r.seconds_render += result.seconds_render;
-      result = r;
-    }
-    if (!result.success && options.render_fallback_to_texture) {
-      LocalizeOptions texture = options;
-      texture.viz_file.clear();
-      const LocalizeResult first = LocalizeTextures(texture, facades, camera, image);
-      if (first.success) {
-        LocalizeResult refined = renderer.Run(first.cam_from_world);
-        refined.seconds_extract += first.seconds_extract;
-        refined.seconds_match += first.seconds_match;
-        if (refined.success) {
-          refined.reference = "texture+render";
-          result = refined;
-        } else {
-          result = first;
-          result.reference = "texture";
-        }
-      }
-    }
-    if (!options.viz_file.empty()) renderer.WritePicture(result);
-  } else {
-    result = LocalizeTextures(options, facades, camera, image);
-  }
+  LocalizeResult result =
+      reference == "render" ? localize_internal::LocalizeRendered(options, facades, camera, image)
+                            : localize_internal::LocalizeTextures(options, facades, camera, image);
   result.seconds_total = total.ElapsedSeconds();
   if (result.success && !options.out_file.empty()) {
     WriteFileAtomic(options.out_file, result.ToJson().dump(2) + "\n");
