@@ -396,15 +396,11 @@ json TumProtocol::EvaluatePair(int index, const MatchContext& matcher) const {
   json p;
   p["position_m"] = options_.prior_noise_m;
   p["rotation_deg"] = options_.prior_noise_deg;
-  p["direction"] = {run.prior.direction.x(), run.prior.direction.y(), run.prior.direction.z()};
-  p["axis"] = {run.prior.axis.x(), run.prior.axis.y(), run.prior.axis.z()};
-  p["center"] = {c.x(), c.y(), c.z()};
+  p["direction"] = Vector3Json(run.prior.direction);
+  p["axis"] = Vector3Json(run.prior.axis);
+  p["center"] = Vector3Json(c);
   rec["prior"] = p;
-  long visible = 0;
-  for (int y = 0; y < run.rendering.valid.rows; ++y) {
-    const uchar* v = run.rendering.valid.ptr<uchar>(y);
-    for (int x = 0; x < run.rendering.valid.cols; ++x) visible += v[x] != 0;
-  }
+  const int visible = cv::countNonZero(run.rendering.valid);
   rec["render"] = {
       {"rounds", run.rounds},
       {"valid_fraction", static_cast<double>(visible) / run.rendering.valid.total()},

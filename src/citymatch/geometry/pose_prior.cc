@@ -207,16 +207,20 @@ PosePrior ReadPosePrior(const std::string& file) {
   return ParsePosePrior(j, file);
 }
 
+json Vector3Json(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
+
+json CamFromWorldJson(const Rigid3d& cam_from_world) {
+  std::vector<double> r(9);
+  for (int i = 0; i < 9; ++i) r[i] = cam_from_world.rotation(i / 3, i % 3);
+  return {{"R", r}, {"t", Vector3Json(cam_from_world.translation)}};
+}
+
 json PosePriorToJson(const PosePrior& prior) {
   json j = json::object();
   if (prior.has_orientation) {
-    const Rigid3d cam_from_world = prior.CamFromWorld();
-    std::vector<double> r(9);
-    for (int i = 0; i < 9; ++i) r[i] = cam_from_world.rotation(i / 3, i % 3);
-    const Eigen::Vector3d& t = cam_from_world.translation;
-    j["cam_from_world"] = {{"R", r}, {"t", {t.x(), t.y(), t.z()}}};
+    j["cam_from_world"] = CamFromWorldJson(prior.CamFromWorld());
   } else {
-    j["center"] = {prior.center.x(), prior.center.y(), prior.center.z()};
+    j["center"] = Vector3Json(prior.center);
   }
   j["sigma_position_m"] = prior.sigma_position_m;
   j["sigma_rotation_deg"] = prior.sigma_rotation_deg;

@@ -42,6 +42,11 @@ PosePrior ParsePosePrior(const nlohmann::json& j, const std::string& where);
 // back from "t" is -R^T t, equal to rounding (~1e-9 m at UTM magnitudes).
 nlohmann::json PosePriorToJson(const PosePrior& prior);
 
+// [x, y, z] and {"R": [9, row-major], "t": [3]}, in full precision: how
+// results and priors write vectors and cam_from_world poses.
+nlohmann::json Vector3Json(const Eigen::Vector3d& v);
+nlohmann::json CamFromWorldJson(const Rigid3d& cam_from_world);
+
 // Yaw/pitch/roll (degrees) of a camera in an East-North-Up world. Camera axes
 // are OpenCV's: x right, y down, z forward. With
 //   Rz(a) = [cos a, -sin a, 0; sin a, cos a, 0; 0, 0, 1]   (about z)

@@ -12,6 +12,7 @@
 #include "citymatch/estimation/absolute_pose.h"
 #include "citymatch/estimation/absolute_pose_covariance.h"
 #include "citymatch/geometry/polygon.h"
+#include "citymatch/geometry/pose_prior.h"
 #include "citymatch/image/image.h"
 #include "citymatch/localization/localize_internal.h"
 
@@ -86,17 +87,13 @@ nlohmann::json LocalizeResult::ToJson() const {
   if (reference != "texture") {
     j["render_rounds"] = render_rounds;
     j["converged"] = converged;
-    j["render_start_offset_m"] = {render_start_offset.x(), render_start_offset.y(),
-                                  render_start_offset.z()};
+    j["render_start_offset_m"] = Vector3Json(render_start_offset);
   } else {
     j["rotation_deg"] = rotation_deg;
   }
   if (!success) return j;
-  std::vector<double> r, t;
-  for (int i = 0; i < 9; ++i) r.push_back(cam_from_world.rotation(i / 3, i % 3));
-  for (int i = 0; i < 3; ++i) t.push_back(cam_from_world.translation(i));
-  j["cam_from_world"] = {{"R", r}, {"t", t}};
-  j["center"] = {center.x(), center.y(), center.z()};
+  j["cam_from_world"] = CamFromWorldJson(cam_from_world);
+  j["center"] = Vector3Json(center);
   j["num_inliers"] = num_inliers;
   j["rmse_px"] = rmse_px;
   nlohmann::json cov = nlohmann::json::array();

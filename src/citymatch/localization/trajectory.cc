@@ -147,13 +147,10 @@ std::string RecordKey(const std::string& config_dump, const TrajectoryImage& im)
   return HashHex(s);
 }
 
-nlohmann::json Vec3Json(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
-
 nlohmann::json PoseJson(const Rigid3d& pose) {
-  std::vector<double> r, t;
-  for (int i = 0; i < 9; ++i) r.push_back(pose.rotation(i / 3, i % 3));
-  for (int i = 0; i < 3; ++i) t.push_back(pose.translation(i));
-  return {{"R", r}, {"t", t}, {"center", Vec3Json(pose.Center())}};
+  nlohmann::json j = CamFromWorldJson(pose);
+  j["center"] = Vector3Json(pose.Center());
+  return j;
 }
 
 // Records of an earlier run by image (unparsable lines are recomputed).
@@ -255,8 +252,8 @@ nlohmann::json LocalizeImage(const TrajectoryOptions& options, const TrajectoryI
                     {"rotation_deg", options.prior_noise_deg},
                     {"seed", options.prior_seed},
                     {"stream", e.line},
-                    {"direction", Vec3Json(noisy.direction)},
-                    {"axis_camera", Vec3Json(noisy.axis)}};
+                    {"direction", Vector3Json(noisy.direction)},
+                    {"axis_camera", Vector3Json(noisy.axis)}};
   prior["radius_m"] = lo.prior_radius_m;
   rec["prior"] = prior;
   rec["key"] = key;

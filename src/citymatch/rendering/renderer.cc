@@ -78,11 +78,17 @@ struct FaceInView {
   Eigen::Matrix3d texture_from_camera = Eigen::Matrix3d::Identity();
 };
 
-bool ProjectFace(const RenderFace& face, int index, const Camera& pinhole, const Eigen::Matrix3d& r,
-                 const Eigen::Vector3d& t_local, double near, FaceInView* out) {
+// The ring in camera coordinates, clipped at the near plane.
+std::vector<Eigen::Vector3d> ClippedRing(const RenderFace& face, const Eigen::Matrix3d& r,
+                                         const Eigen::Vector3d& t_local, double near) {
   std::vector<Eigen::Vector3d> cam;
   for (const Eigen::Vector3d& x : face.ring) cam.push_back(r * x + t_local);
-  cam = ClipPolygonNearPlane(cam, near);
+  return ClipPolygonNearPlane(cam, near);
+}
+
+bool ProjectFace(const RenderFace& face, int index, const Camera& pinhole, const Eigen::Matrix3d& r,
+                 const Eigen::Vector3d& t_local, double near, FaceInView* out) {
+  const std::vector<Eigen::Vector3d> cam = ClippedRing(face, r, t_local, near);
   if (cam.size() < 3) return false;
   std::vector<Eigen::Vector2d> img;
   for (const Eigen::Vector3d& x : cam) {
@@ -196,13 +202,25 @@ void DepthPass(const std::vector<FaceInView>& in_view, cv::Mat* face_id, cv::Mat
   }
 }
 
+// How many pixels of `face_id` each face holds.
+std::vector<long> CountPixelsPerFace(const cv::Mat& face_id, size_t num_faces) {
+  std::vector<long> n(num_faces, 0);
+  for (int y = 0; y < face_id.rows; ++y) {
+    const int* ids = face_id.ptr<int>(y);
+    for (int x = 0; x < face_id.cols; ++x) {
+      if (ids[x] >= 0) ++n[ids[x]];
+    }
+  }
+  return n;
+}
+
 Rendering RenderPinhole(const RenderModel& model, const Camera& pinhole,
                         const Rigid3d& cam_from_world, const RenderOptions& options) {
   const int width = pinhole.width, height = pinhole.height;
   const Eigen::Matrix3d& r = cam_from_world.rotation;
   // x_cam = R (X_local + offset) + t: R offset + t is tens of metres, so no
   // term below carries the CRS magnitude.
-  const Eigen::Vector3d t_local = r * model.offset() + cam_from_world.translation;
+  const Eigen::Vector3d t_local = model.LocalTranslation(cam_from_world);
 
   std::vector<FaceInView> in_view;
   for (size_t i = 0; i < model.faces().size(); ++i) {
@@ -253,13 +271,7 @@ Rendering RenderPinhole(const RenderModel& model, const Camera& pinhole,
       }
     }
   });
-  out.visible_pixels.assign(model.faces().size(), 0);
-  for (int y = 0; y < height; ++y) {
-    const int* ids = out.face_id.ptr<int>(y);
-    for (int x = 0; x < width; ++x) {
-      if (ids[x] >= 0) ++out.visible_pixels[ids[x]];
-    }
-  }
+  out.visible_pixels = CountPixelsPerFace(out.face_id, model.faces().size());
   return out;
 }
 
@@ -327,6 +339,16 @@ int RenderModel::FaceIndex(const std::string& name) const {
   return -1;
 }
 
+Eigen::Vector3d RenderModel::LocalTranslation(const Rigid3d& cam_from_world) const {
+  return cam_from_world.rotation * offset_ + cam_from_world.translation;
+}
+
+std::vector<Eigen::Vector3d> FaceInCamera(const RenderModel& model, int face,
+                                          const Rigid3d& cam_from_world, double near_plane_m) {
+  return ClippedRing(model.faces().at(face), cam_from_world.rotation,
+                     model.LocalTranslation(cam_from_world), near_plane_m);
+}
+
 Eigen::Vector3d PixelRay(const Camera& camera, const Eigen::Vector2d& pixel) {
   if (!camera.HasDistortion()) {
     const Eigen::Vector3d r = camera.K.inverse() * Eigen::Vector3d(pixel.x(), pixel.y(), 1.0);
@@ -359,13 +381,7 @@ Rendering RenderView(const RenderModel& model, const Camera& camera, const Rigid
   cv::remap(out.valid, d.valid, map_x, map_y, cv::INTER_NEAREST, cv::BORDER_CONSTANT,
             cv::Scalar(0));
   d.camera = camera;
-  d.visible_pixels.assign(model.faces().size(), 0);
-  for (int y = 0; y < d.face_id.rows; ++y) {
-    const int* ids = d.face_id.ptr<int>(y);
-    for (int x = 0; x < d.face_id.cols; ++x) {
-      if (ids[x] >= 0) ++d.visible_pixels[ids[x]];
-    }
-  }
+  d.visible_pixels = CountPixelsPerFace(d.face_id, model.faces().size());
   return d;
 }
 
@@ -380,7 +396,7 @@ bool LiftRenderPixel(const RenderModel& model, const Rendering& rendering,
   if (id < 0 || !model.faces()[id].textured()) return false;
   const RenderFace& f = model.faces()[id];
   const Eigen::Matrix3d& r = rendering.cam_from_world.rotation;
-  const Eigen::Vector3d t_local = r * model.offset() + rendering.cam_from_world.translation;
+  const Eigen::Vector3d t_local = model.LocalTranslation(rendering.cam_from_world);
   const Eigen::Vector3d n_c = r * f.normal;
   const double d_c = f.plane_d + n_c.dot(t_local);
   const Eigen::Vector3d ray = PixelRay(rendering.camera, pixel);

@@ -46,6 +46,9 @@ class RenderModel {
   // Local origin: world = local + offset, added back in double.
   const Eigen::Vector3d& offset() const { return offset_; }
   int FaceIndex(const std::string& name) const;  // -1 when absent
+  // The translation of `cam_from_world` for local coordinates:
+  // x_cam = R X_local + LocalTranslation (R offset + t, tens of metres).
+  Eigen::Vector3d LocalTranslation(const Rigid3d& cam_from_world) const;
 
  private:
   std::vector<RenderFace> faces_;
@@ -86,6 +89,11 @@ Rendering RenderView(const RenderModel& model, const Camera& camera, const Rigid
 // textured face is drawn.
 bool LiftRenderPixel(const RenderModel& model, const Rendering& rendering,
                      const Eigen::Vector2d& pixel, Eigen::Vector3d* world, int* face = nullptr);
+
+// Face `face`'s ring in camera coordinates, clipped at the near plane
+// (fewer than three vertices when no part of it is in front).
+std::vector<Eigen::Vector3d> FaceInCamera(const RenderModel& model, int face,
+                                          const Rigid3d& cam_from_world, double near_plane_m);
 
 // The normalised camera ray (z = 1) of a pixel, undistorted when the camera
 // has distortion.

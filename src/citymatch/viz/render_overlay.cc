@@ -4,19 +4,15 @@
 #include <cmath>
 #include <opencv2/imgproc.hpp>
 
-#include "citymatch/geometry/polygon.h"
 
 namespace citymatch {
 
 void DrawModelEdges(const RenderModel& model, const Camera& camera, const Rigid3d& cam_from_world,
                     const cv::Scalar& color, int thickness, cv::Mat* rgb) {
-  const Eigen::Matrix3d& r = cam_from_world.rotation;
-  const Eigen::Vector3d t_local = r * model.offset() + cam_from_world.translation;
   constexpr int kSteps = 16;  // samples per edge, so distortion bends it
-  for (const RenderFace& face : model.faces()) {
-    std::vector<Eigen::Vector3d> cam;
-    for (const Eigen::Vector3d& x : face.ring) cam.push_back(r * x + t_local);
-    cam = ClipPolygonNearPlane(cam, 0.1);
+  for (size_t f = 0; f < model.faces().size(); ++f) {
+    const std::vector<Eigen::Vector3d> cam =
+        FaceInCamera(model, static_cast<int>(f), cam_from_world, RenderOptions().near_plane_m);
     if (cam.size() < 3) continue;
     std::vector<cv::Point> pts;
     for (size_t i = 0; i < cam.size(); ++i) {
