@@ -80,13 +80,13 @@ if(CITYMATCH_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)
   file(GLOB APP_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/citymatch/apps/*_test.cc)
-  add_executable(citymatch_tests ${CITYMATCH_TEST_SOURCES} ${APP_TEST_SOURCES})
+  set(TEST_PATHS_SOURCE ${CMAKE_SOURCE_DIR}/src/citymatch/testing/test_paths.cc)
+  add_executable(citymatch_tests ${CITYMATCH_TEST_SOURCES} ${APP_TEST_SOURCES} ${TEST_PATHS_SOURCE})
   target_link_libraries(citymatch_tests PRIVATE citymatch_lib GTest::gtest GTest::gtest_main)
-  # Only the tests name the checkout's paths, so library objects do not
-  # depend on where the checkout lies.
-  target_compile_definitions(citymatch_tests PRIVATE
-    CITYMATCH_BINARY="$<TARGET_FILE:citymatch>"
-    CITYMATCH_SHARED_DIR="${CMAKE_SOURCE_DIR}/../shared")
+  # Only one test file names the checkout's paths, so neither the library nor
+  # the other test objects depend on where the checkout lies.
+  set_source_files_properties(${TEST_PATHS_SOURCE} PROPERTIES COMPILE_DEFINITIONS
+    "CITYMATCH_BINARY_PATH=\"$<TARGET_FILE:citymatch>\";CITYMATCH_SHARED_PATH=\"${CMAKE_SOURCE_DIR}/../shared\"")
   add_dependencies(citymatch_tests citymatch)
   include(GoogleTest)
   gtest_discover_tests(citymatch_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)

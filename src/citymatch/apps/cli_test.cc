@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "citymatch/core/test_paths.h"
 #include "citymatch/core/file_util.h"
 #include "citymatch/image/image.h"
 

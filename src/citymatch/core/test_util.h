@@ -13,6 +13,7 @@
 
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
+#include "citymatch/core/test_paths.h"
 
 namespace citymatch {
 

@@ -1,3 +1,4 @@
+#include "citymatch/core/test_paths.h"
 #include "citymatch/eval/megadepth_benchmark.h"
 
 #include <gtest/gtest.h>

@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "citymatch/core/test_paths.h"
 #include "citymatch/core/file_util.h"
 #include "citymatch/features/features.h"
 #include "citymatch/image/image.h"

@@ -4,6 +4,7 @@
 #include <opencv2/imgproc.hpp>
 #include <set>
 
+#include "citymatch/core/test_paths.h"
 #include "citymatch/core/error.h"
 #include "citymatch/features/features.h"
 #include "citymatch/image/image.h"

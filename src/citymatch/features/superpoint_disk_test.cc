@@ -7,6 +7,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
+#include "citymatch/core/test_paths.h"
 #include "citymatch/core/timer.h"
 #include "citymatch/features/disk.h"
 #include "citymatch/features/superpoint.h"

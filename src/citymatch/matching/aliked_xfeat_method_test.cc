@@ -8,6 +8,7 @@
 #include <fstream>
 #include <optional>
 
+#include "citymatch/core/test_paths.h"
 #include "citymatch/core/error.h"
 #include "citymatch/core/timer.h"
 #include "citymatch/image/image.h"

@@ -7,6 +7,7 @@
 #include <future>
 #include <sstream>
 
+#include "citymatch/core/test_paths.h"
 #include "citymatch/core/error.h"
 #include "citymatch/core/timer.h"
 #include "citymatch/features/features.h"

@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <fstream>
 
+#include "citymatch/core/test_paths.h"
 #include "citymatch/core/error.h"
 #include "citymatch/datasets/hpatches.h"
 #include "citymatch/features/xfeat.h"

@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <fstream>
 
+#include "citymatch/core/test_paths.h"
 #include "citymatch/core/error.h"
 #include "citymatch/image/image.h"
 #include "citymatch/matching/method.h"

@@ -1,5 +1,6 @@
 // Parity of LightGlue / LighterGlue with cvg/LightGlue's LightGlue class
 // (fixtures from scripts/fixtures/make_lightglue_fixtures.py).
+#include "citymatch/core/test_paths.h"
 #include "citymatch/matching/lightglue.h"
 
 #include <gtest/gtest.h>

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <sstream>
 
+#include "citymatch/core/test_paths.h"
 #include "citymatch/core/error.h"
 #include "citymatch/matching/lightglue.h"
 #include "citymatch/matching/method.h"

@@ -1,3 +1,4 @@
+#include "citymatch/core/test_paths.h"
 #include "citymatch/matching/render_match.h"
 
 #include <gtest/gtest.h>

@@ -1,3 +1,4 @@
+#include "citymatch/core/test_paths.h"
 #include "citymatch/nn/checkpoint.h"
 
 #include <gtest/gtest.h>

@@ -1,0 +1,8 @@
+#include "citymatch/core/test_paths.h"
+
+namespace citymatch {
+
+const char* TestBinaryPath() { return CITYMATCH_BINARY_PATH; }
+const char* TestSharedDir() { return CITYMATCH_SHARED_PATH; }
+
+}  // namespace citymatch
