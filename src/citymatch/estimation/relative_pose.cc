@@ -30,6 +30,16 @@ cv::Mat NormalizedPoints(const std::vector<Eigen::Vector2d>& points, const Eigen
   return out;
 }
 
+bool AllCoincide(const cv::Mat& pts) {
+  for (int i = 1; i < pts.rows; ++i) {
+    if (std::abs(pts.at<double>(i, 0) - pts.at<double>(0, 0)) > 1e-12 ||
+        std::abs(pts.at<double>(i, 1) - pts.at<double>(0, 1)) > 1e-12) {
+      return false;
+    }
+  }
+  return true;
+}
+
 }  // namespace
 
 const std::vector<double>& RelativePoseSweepThresholds() {
@@ -64,6 +74,15 @@ RelativePoseReport EstimateRelativePose(const std::vector<Eigen::Vector2d>& poin
   const cv::Mat pts1 = NormalizedPoints(points1, K1);
   if (!cv::checkRange(pts0) || !cv::checkRange(pts1)) {
     report.failure = "non-finite point";
+    return report;
+  }
+
+  // Points that all coincide in one image constrain nothing: OpenCV still
+  // returns essential matrices (and recoverPose counts every point), so the
+  // pose would be arbitrary. The reference pipeline never sees such input
+  // on real pairs; here it is a failure, not a pose.
+  if (AllCoincide(pts0) || AllCoincide(pts1)) {
+    report.failure = "degenerate: all points of one image coincide";
     return report;
   }
 

@@ -73,6 +73,9 @@ TEST(RelativePose, DegenerateInputFailsWithoutThrowing) {
     o.ransac.estimator = ParseRobustEstimator(estimator);
     RelativePoseReport r;
     EXPECT_NO_THROW(r = EstimateRelativePose(same, same, K, K, o));
+    EXPECT_FALSE(r.success) << estimator;
+    EXPECT_FALSE(r.failure.empty()) << estimator;
+    EXPECT_EQ(r.inlier_mask.size(), 20u) << estimator;
   }
 }
 

@@ -1,4 +1,3 @@
-#include "citymatch/core/test_paths.h"
 #include "citymatch/eval/megadepth_benchmark.h"
 
 #include <gtest/gtest.h>
@@ -12,6 +11,7 @@
 
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
+#include "citymatch/core/test_paths.h"
 #include "citymatch/core/timer.h"
 #include "citymatch/datasets/calibrated_pairs.h"
 #include "citymatch/estimation/relative_pose.h"
@@ -399,8 +399,10 @@ TEST(MegaDepthParity, TempleSummaryMatchesGlueFactory) {
               << rs[k].get<double>() << "\n";
   }
   EXPECT_EQ(identical_matches, static_cast<int>(all.size()));
-  for (const char* k : {"rel_pose_error@5deg", "rel_pose_error@10deg", "rel_pose_error@20deg"}) {
-    EXPECT_NEAR(s[k].get<double>(), rs[k].get<double>(), 0.02) << k;
+  // The reference's AUCs are rounded to 4 decimals: equal to that rounding.
+  for (const char* k : {"rel_pose_error@5deg", "rel_pose_error@10deg", "rel_pose_error@20deg",
+                        "rel_pose_error_mAA"}) {
+    EXPECT_NEAR(s[k].get<double>(), rs[k].get<double>(), 5.1e-5) << k;
   }
   EXPECT_LT(max_pose_diff, 0.05);
   EXPECT_NEAR(s["mepi_prec@1e-3"].get<double>(), rs["mepi_prec@1e-3"].get<double>(), 1e-6);

@@ -67,7 +67,9 @@ TEST(FacadeVisibility, BehindAndStraddlingTheCamera) {
   EXPECT_FALSE(s.whole_ring_in_front);
   EXPECT_TRUE(s.partly_in_front);
   EXPECT_GT(s.visible_area_px, 0.0);
-  EXPECT_NEAR(s.view_angle_deg, 90.0 - 0.0, 90.0);  // defined, finite
+  // The ring winds counter-clockwise in (y, z): its normal is +x; the camera
+  // sees the centroid (3, 7.5, 0) from the origin, 111.8 deg off the normal.
+  EXPECT_NEAR(s.view_angle_deg, std::acos(-3.0 / std::sqrt(9.0 + 7.5 * 7.5)) * 180.0 / M_PI, 1e-9);
 }
 
 TEST(FacadeVisibility, OcclusionByNearerWall) {
