@@ -332,44 +332,53 @@ TEST(LocalizeFromCorrespondences, GoodCorrespondencesOnTwoFacades) {
   EXPECT_NE(r.reason.find("prior"), std::string::npos) << r.reason;
 }
 
-// A real car image: either a pose with a covariance or a clear reason.
-TEST(LocalizeTum, CarImageGivesPoseOrReason) {
+// A real car image, from a GNSS/INS-like prior 2 m and 2 deg off its
+// ground truth (the prior trajectory's perturbation, seed 1): the render at
+// the prior is matched, and the pose is accepted with many inliers. The
+// ground-truth poses are themselves uncertain by metres, so the pose is
+// judged at metre level. (Matching the raw facade texture fails on this
+// image: the facade is a grazing sliver of it.)
+TEST(LocalizeTum, CarImageLocalizesFromARenderedPrior) {
   const std::string pairs_file = JoinPath(kTum, "pairs_offline.txt");
-  if (!FileExists(pairs_file))
-    FAIL() << "shared test data missing: "
-           << "no " << pairs_file;
+  if (!FileExists(pairs_file)) FAIL() << "shared test data missing: no " << pairs_file;
   const std::vector<TumPair> pairs = ReadTumPairs(pairs_file);
-  ASSERT_FALSE(pairs.empty());
-  const TumPair& p = pairs.front();
+  const TumPair* p = nullptr;
+  for (const TumPair& q : pairs) {
+    if (q.image_path.find("296588_251_9") != std::string::npos) p = &q;
+  }
+  ASSERT_NE(p, nullptr) << "no 296588_251_9 in " << pairs_file;
+  SetWeightsDir(std::string(CITYMATCH_SHARED_DIR) + "/weights");
   const std::string dir = FreshTempDir("localize", "tum");
-  Camera cam;
-  cam.K << 2382.566, 0, 1228.631, 0, 2380.202, 1041.748, 0, 0, 1;
-  cam.width = 2464;
-  cam.height = 2056;
-  WriteCameraJson(JoinPath(dir, "cam.json"), cam);
+  const PosePerturbation prior =
+      PerturbPose(p->cam_from_world, 2.0, 2.0, 1, static_cast<uint64_t>(p->line));
   LocalizeOptions o;
   o.facades_dir = kTum;
-  o.image_path = JoinPath(kTum, p.image_path);
-  o.camera_file = JoinPath(dir, "cam.json");
+  o.image_path = JoinPath(kTum, p->image_path);
+  o.camera.K = p->K;
+  o.camera.width = 2464;
+  o.camera.height = 2056;
   o.has_prior = true;
-  o.prior_position = p.cam_from_world.Center() + Eigen::Vector3d(5, -5, 0);
-  o.prior_radius_m = 20;
+  o.prior_position = prior.cam_from_world.Center();
+  o.prior_radius_m = 6.0;
+  o.has_prior_orientation = true;
+  o.prior_cam_from_world = prior.cam_from_world;
+  o.reference = "render";
+  o.method = "xfeat+lighterglue";
   o.out_file = JoinPath(dir, "pose.json");
   Timer t;
   const LocalizeResult r = Localize(o);
-  std::printf("tum %s: %s; candidates %d, correspondences %d, inliers %d, %.1f s\n",
-              p.image_path.c_str(), r.success ? "localized" : ("failed: " + r.reason).c_str(),
-              r.num_candidates, r.num_correspondences, r.num_inliers, t.ElapsedSeconds());
-  EXPECT_GE(r.num_candidates, 1);
-  if (r.success) {
-    EXPECT_TRUE(r.covariance.allFinite());
-    EXPECT_TRUE(FileExists(o.out_file));
-    std::printf("tum centre error %.2f m, std %.2f m\n",
-                (r.center - p.cam_from_world.Center()).norm(), r.center_std_m.maxCoeff());
-  } else {
-    EXPECT_FALSE(r.reason.empty());
-    EXPECT_FALSE(FileExists(o.out_file));
-  }
+  const double centre_err = (r.center - p->cam_from_world.Center()).norm();
+  const double rot_err = RotationErrorDeg(r.cam_from_world.rotation, p->cam_from_world.rotation);
+  std::printf("tum %s: %s; inliers %d, rounds %d, centre err %.2f m, rot err %.2f deg, %.1f s\n",
+              p->image_path.c_str(), r.success ? "localized" : ("failed: " + r.reason).c_str(),
+              r.num_inliers, r.render_rounds, centre_err, rot_err, t.ElapsedSeconds());
+  ASSERT_TRUE(r.success) << r.reason;
+  EXPECT_EQ(r.reference, "render");
+  EXPECT_GE(r.num_inliers, 30);
+  EXPECT_LT(centre_err, 4.0);
+  EXPECT_LT(rot_err, 2.0);
+  EXPECT_TRUE(r.covariance.allFinite());
+  EXPECT_TRUE(FileExists(o.out_file));
 }
 
 }  // namespace
