@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <cctype>
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
@@ -20,7 +21,14 @@ namespace fs = std::filesystem;
 
 void WriteFileAtomic(const std::string& path, const std::string& contents) {
   const fs::path target(path);
-  if (target.has_parent_path()) fs::create_directories(target.parent_path());
+  if (target.has_parent_path()) {
+    std::error_code dir_ec;
+    fs::create_directories(target.parent_path(), dir_ec);
+    if (dir_ec) {
+      ThrowError(path + ": cannot create its folder " + target.parent_path().string() + ": " +
+                 dir_ec.message());
+    }
+  }
   std::random_device rd;
   const std::string tmp = path + ".tmp." + std::to_string(::getpid()) + "." + std::to_string(rd());
   {
@@ -87,7 +95,14 @@ std::vector<std::string> SplitWhitespace(const std::string& line) {
 }
 
 bool ParseFiniteDouble(const std::string& token, double* value) {
+  // Decimal only: strtod would also skip leading spaces and read hex
+  // ("0x10") and "infinity".
   if (token.empty()) return false;
+  const char c0 = token[0];
+  if (!(std::isdigit(static_cast<unsigned char>(c0)) || c0 == '+' || c0 == '-' || c0 == '.')) {
+    return false;
+  }
+  if (token.find_first_of("xXpP") != std::string::npos) return false;
   errno = 0;
   char* end = nullptr;
   const double v = std::strtod(token.c_str(), &end);

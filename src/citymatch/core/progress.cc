@@ -19,7 +19,9 @@ std::string FormatDuration(double seconds) {
 }
 
 Progress::Progress(std::string label, int total, std::FILE* stream)
-    : label_(std::move(label)), total_(total), stream_(stream),
+    : label_(std::move(label)),
+      total_(total),
+      stream_(stream),
       // A terminal on both streams: redraw in place; otherwise (a log, a
       // pipe) a line per 10 %.
       is_tty_(::isatty(::fileno(stream)) != 0 && ::isatty(::fileno(stdout)) != 0) {}
@@ -32,8 +34,8 @@ void Progress::Update(int done) {
   if (is_tty_) {
     if (done < total_ && elapsed - last_draw_s_ < 0.1) return;
     last_draw_s_ = elapsed;
-    std::fprintf(stream_, "\r%s %d/%d  %.2f/s  elapsed %s  ETA %s   ", label_.c_str(), done,
-                 total_, rate, FormatDuration(elapsed).c_str(), FormatDuration(eta).c_str());
+    std::fprintf(stream_, "\r%s %d/%d  %.2f/s  elapsed %s  ETA %s   ", label_.c_str(), done, total_,
+                 rate, FormatDuration(elapsed).c_str(), FormatDuration(eta).c_str());
     std::fflush(stream_);
   } else {
     const int decile = done * 10 / total_;
