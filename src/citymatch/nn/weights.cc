@@ -1,5 +1,6 @@
 #include "citymatch/nn/weights.h"
 
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -476,12 +477,18 @@ void WeightsFetch(const std::string& name) {
   const fs::path tmp = dir / (info.file + ".part." + std::to_string(::getpid()));
   const std::string cmd = "curl -fsSL --retry 2 --connect-timeout 20 -o " +
                           ShellQuote(tmp.string()) + " " + ShellQuote(info.url) + " 2>&1";
-  const int rc = std::system(cmd.c_str());
-  if (rc != 0 || !fs::is_regular_file(tmp, ec)) {
+  const int status = std::system(cmd.c_str());
+  if (status != 0 || !fs::is_regular_file(tmp, ec)) {
     fs::remove(tmp, ec);
-    ThrowError("weights fetch " + name + ": download of " + info.url + " failed (curl exit " +
-               std::to_string(rc) + "; no network or curl missing?). Download it by hand into " +
-               dir.string());
+    // system() returns a wait status: curl's own exit code is inside it
+    // (6: host not found; 127 from the shell: no curl).
+    const std::string how = status == -1        ? "could not start a shell"
+                            : WIFEXITED(status) ? "curl exit " + std::to_string(WEXITSTATUS(status))
+                            : WIFSIGNALED(status)
+                                ? "curl killed by signal " + std::to_string(WTERMSIG(status))
+                                : "curl failed";
+    ThrowError("weights fetch " + name + ": download of " + info.url + " failed (" + how +
+               "; no network or curl missing?). Download it by hand into " + dir.string());
   }
   const std::string sha = Sha256File(tmp.string());
   if (!info.sha256.empty() && sha != info.sha256) {
