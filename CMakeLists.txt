@@ -86,7 +86,7 @@ if(CITYMATCH_BUILD_TESTS)
   # Only one test file names the checkout's paths, so neither the library nor
   # the other test objects depend on where the checkout lies.
   set_source_files_properties(${TEST_PATHS_SOURCE} PROPERTIES COMPILE_DEFINITIONS
-    "CITYMATCH_BINARY_PATH=\"$<TARGET_FILE:citymatch>\";CITYMATCH_SHARED_PATH=\"${CMAKE_SOURCE_DIR}/../shared\"")
+    "CITYMATCH_BINARY_PATH=\"$<TARGET_FILE:citymatch>\";CITYMATCH_SHARED_PATH=\"${CMAKE_SOURCE_DIR}/../shared\";CITYMATCH_SOURCE_PATH=\"${CMAKE_SOURCE_DIR}\"")
   add_dependencies(citymatch_tests citymatch)
   include(GoogleTest)
   gtest_discover_tests(citymatch_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)

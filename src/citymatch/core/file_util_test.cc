@@ -10,6 +10,7 @@
 #include "citymatch/core/format.h"
 #include "citymatch/core/hash.h"
 #include "citymatch/core/test_util.h"
+#include "citymatch/core/utf8.h"
 
 namespace citymatch {
 namespace {
@@ -90,6 +91,23 @@ TEST(ParseFiniteDouble, AcceptsDecimalNumbersOnly) {
     EXPECT_FALSE(ParseFiniteDouble(bad, &v)) << "'" << bad << "'";
   }
   EXPECT_EQ(v, 42.0) << "a rejected token leaves the value alone";
+}
+
+TEST(IsValidUtf8, AcceptsUtf8AndRejectsOtherBytes) {
+  EXPECT_TRUE(IsValidUtf8(""));
+  EXPECT_TRUE(IsValidUtf8("car/cam.jpg"));
+  EXPECT_TRUE(IsValidUtf8("caf\xc3\xa9/\xe6\x9d\xb1\xe4\xba\xac/\xf0\x9f\x8f\xa0.png"));
+  EXPECT_TRUE(IsValidUtf8("\xf4\x8f\xbf\xbf"));  // U+10FFFF
+  for (const char* bad : {"caf\xe9.png",         // Latin-1
+                          "\xc3",                // truncated sequence
+                          "\x80",                // lone continuation byte
+                          "\xc0\xaf",            // overlong '/'
+                          "\xe0\x80\xaf",        // overlong '/'
+                          "\xed\xa0\x80",        // surrogate U+D800
+                          "\xf4\x90\x80\x80",    // above U+10FFFF
+                          "\xff"}) {
+    EXPECT_FALSE(IsValidUtf8(bad)) << bad;
+  }
 }
 
 TEST(Paths, JoinDirBaseAbsolute) {

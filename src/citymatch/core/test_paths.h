@@ -9,6 +9,7 @@ namespace citymatch {
 
 const char* TestBinaryPath();  // the built `citymatch` executable
 const char* TestSharedDir();   // the checkout's ../shared
+const char* TestSourceDir();   // the checkout itself (docs, sources)
 
 }  // namespace citymatch
 

@@ -4,5 +4,6 @@ namespace citymatch {
 
 const char* TestBinaryPath() { return CITYMATCH_BINARY_PATH; }
 const char* TestSharedDir() { return CITYMATCH_SHARED_PATH; }
+const char* TestSourceDir() { return CITYMATCH_SOURCE_PATH; }
 
 }  // namespace citymatch
