@@ -20,7 +20,7 @@ namespace fs = std::filesystem;
 
 void WriteFileAtomic(const std::string& path, const std::string& contents) {
   const fs::path target(path);
-  if (target.has_parent_path()) fs::create_directories(target.parent_path());
+  if (target.has_parent_path()) CreateDirectories(target.parent_path().string());
   std::random_device rd;
   const std::string tmp = path + ".tmp." + std::to_string(::getpid()) + "." + std::to_string(rd());
   {
@@ -103,8 +103,17 @@ bool FileExists(const std::string& path) {
 
 void CreateDirectories(const std::string& path) {
   std::error_code ec;
+  if (fs::is_directory(path, ec)) return;
+  if (fs::exists(path, ec)) ThrowError(path + ": exists and is not a folder");
   fs::create_directories(path, ec);
   if (ec) ThrowError(path + ": cannot create directory: " + ec.message());
+}
+
+void CheckOutputFolder(const std::string& path, const std::string& option) {
+  std::error_code ec;
+  if (fs::exists(path, ec) && !fs::is_directory(path, ec)) {
+    ThrowError(option + " " + path + ": exists and is not a folder (expected an output folder)");
+  }
 }
 
 std::string JoinPath(const std::string& a, const std::string& b) {

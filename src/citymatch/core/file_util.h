@@ -22,7 +22,12 @@ std::vector<std::string> SplitWhitespace(const std::string& line);
 bool ParseFiniteDouble(const std::string& token, double* value);
 
 bool FileExists(const std::string& path);
+// Creates `path` and its parents; Error naming the path (also when it, or a
+// parent, exists as a file).
 void CreateDirectories(const std::string& path);
+// Error naming `option` and `path` when the path exists and is not a folder
+// (an output folder given as a file).
+void CheckOutputFolder(const std::string& path, const std::string& option);
 std::string JoinPath(const std::string& a, const std::string& b);
 std::string DirName(const std::string& path);
 std::string BaseName(const std::string& path);
