@@ -38,14 +38,18 @@ void AddCommonOptions(CLI::App* cmd, Benchmark benchmark, const std::string& dat
   cmd->add_option("--method", o.method, "method name (see `citymatch methods`)")->required();
   cmd->add_option("--out", s->out,
                   "output folder (default results/" + BenchmarkName(benchmark) + "_<method>)");
-  cmd->add_option("--resize", o.resize, resize_help);
+  cmd->add_option("--resize", o.resize, resize_help)->check(CLI::NonNegativeNumber);
   cmd->add_option("--max-pairs", o.max_pairs, "evaluate only the first N pairs (0: all)")
+      ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
-  cmd->add_option("--jobs", o.jobs, "pairs evaluated in parallel (default: all cores)");
-  cmd->add_flag("--overwrite", o.overwrite, "recompute pairs already stored in --out");
+  cmd->add_option("--jobs", o.jobs, "pairs evaluated in parallel, >= 1 (default: all cores)")
+      ->check(CLI::PositiveNumber);
+  cmd->add_flag("--overwrite", o.overwrite,
+                "recompute every pair and replace results of another configuration in --out");
   cmd->add_option("--cache-dir", o.cache_dir,
                   "feature/match cache (default ~/.cache/citymatch/features; '' disables)");
-  cmd->add_option("--viz", o.viz_pairs, "write match pictures of the first N pairs to OUT/viz");
+  cmd->add_option("--viz", o.viz_pairs, "write match pictures of the first N pairs to OUT/viz")
+      ->check(CLI::NonNegativeNumber);
   AddSetOption(cmd, &s->sets);
 }
 
@@ -63,12 +67,16 @@ int RunEvalCommand(Benchmark benchmark, EvalState<Options> s,
   Options& o = s.options;
   o.method_settings = ParseSets(s.sets);
   o.out_dir = s.out.empty() ? DefaultResultDir(benchmark, o.method) : s.out;
+  // The plot and the pictures are committed with summary.json and
+  // pairs.jsonl: a run that fails leaves all of the earlier ones.
+  o.write_extra = [](const EvalResult& r, const std::string& dir) {
+    WriteErrorCurvePng(r.summary, r.pairs, JoinPath(dir, "error_curve.png"));
+    WritePairPictures(r.pictures, dir);
+  };
   const EvalResult r = run(o);
   const std::string curve = JoinPath(o.out_dir, "error_curve.png");
-  WriteErrorCurvePng(r.summary, r.pairs, curve);
   std::cout << table({r.summary}) << "wrote " << JoinPath(o.out_dir, "summary.json") << ", "
             << JoinPath(o.out_dir, "pairs.jsonl") << " and " << curve << "\n";
-  WritePairPictures(r.pictures, o.out_dir);
   if (!r.pictures.empty()) {
     std::cout << "wrote " << r.pictures.size() << " match pictures to "
               << JoinPath(o.out_dir, "viz") << "\n";
@@ -95,6 +103,7 @@ void AddTumCommand(CLI::App* eval, CommandList* commands) {
                 "skip (and count) pairs whose camera image is absent instead of failing");
   cmd->add_flag("--refine", o.refine, "Levenberg-Marquardt refinement of the PnP inliers");
   cmd->add_option("--pnp-iterations", o.pnp_iterations, "RANSAC iterations (OpenCV default 100)")
+      ->check(CLI::PositiveNumber)
       ->capture_default_str();
   AddEstimatorOption(cmd, &o.estimator, "PnP estimator: opencv (reference) or magsac");
   cmd->add_option(
@@ -108,7 +117,8 @@ void AddTumCommand(CLI::App* eval, CommandList* commands) {
   cmd->add_option("--prior-noise", s->prior_noise,
                   "render: the prior is the GT moved by exactly POS_M metres (random direction) "
                   "and turned by exactly ROT_DEG degrees (random axis)")
-      ->expected(2);
+      ->expected(2)
+      ->check(CLI::NonNegativeNumber);
   cmd->add_option("--prior-seed", o.prior_seed, "render: seed of the prior perturbations")
       ->capture_default_str();
   cmd->add_option("--render-scope", o.render_scope,
@@ -116,6 +126,7 @@ void AddTumCommand(CLI::App* eval, CommandList* commands) {
       ->capture_default_str();
   cmd->add_option("--render-rounds", o.render_rounds,
                   "render: renders per pair (after the first, at the previous PnP estimate)")
+      ->check(CLI::Range(1, 10))
       ->capture_default_str();
   commands->push_back({cmd, [s] {
                          if (!s->prior_noise.empty()) {

@@ -2,6 +2,8 @@
 
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
+#include "citymatch/core/hash.h"
+#include "citymatch/eval/eval_outputs.h"
 #include "citymatch/eval/metrics.h"
 #include "citymatch/eval/record_util.h"
 
@@ -29,12 +31,11 @@ void AddCommonFields(const EvalOptions& options, const MethodOptions& method_opt
   s["time_match_per_pair_s"] = Mean(tm);
 }
 
-void WriteOutputs(const std::string& out_dir, const EvalResult& result) {
-  CreateDirectories(out_dir);
-  std::string lines;
-  for (const nlohmann::json& p : result.pairs) lines += p.dump() + "\n";
-  WriteFileAtomic(JoinPath(out_dir, "pairs.jsonl"), lines);
-  WriteFileAtomic(JoinPath(out_dir, "summary.json"), result.summary.dump(2) + "\n");
+// "name=hash" of every input file, after the pair's own description.
+std::string PairInputKey(const Protocol& protocol, int index, FileHashCache* hashes) {
+  std::string key = protocol.PairKey(index);
+  for (const std::string& f : protocol.PairInputFiles(index)) key += "\n" + f + "=" + hashes->Of(f);
+  return HashHex(key);
 }
 
 }  // namespace
@@ -68,6 +69,7 @@ void CheckEvalOptions(const EvalOptions& options) {
   }
   if (options.max_pairs < 0) ThrowError("--max-pairs must be >= 0 (0: all)");
   if (options.viz_pairs < 0) ThrowError("--viz must be >= 0");
+  if (options.jobs < 0) ThrowError("--jobs must be >= 1");
 }
 
 MethodOptions EvalMethodOptions(const EvalOptions& options, Benchmark benchmark) {
@@ -92,10 +94,17 @@ EvalResult RunEval(const Protocol& protocol, const EvalOptions& options) {
   FeatureCache cache(options.cache_dir, method_config);
   const MatchContext matcher(*method, cache);
 
+  const nlohmann::json run_config = RunConfigJson(BenchmarkName(benchmark), options.method,
+                                                  method_config, protocol.RecordConfig());
+  const bool replaces_other =
+      !options.out_dir.empty() && CheckOutputDir(options.out_dir, run_config, options.overwrite);
+  FileHashCache hashes;
   PairRunnerOptions runner;
   runner.label = "eval " + BenchmarkName(benchmark) + " " + options.method;
   runner.out_dir = options.out_dir;
+  // RunConfigKey hashes the same string: records/<key>/ is this run's.
   runner.config = BenchmarkName(benchmark) + "|" + method_config + "|" + protocol.RecordConfig();
+  runner.input_key = [&](int i) { return PairInputKey(protocol, i, &hashes); };
   runner.jobs = options.jobs;
   runner.overwrite = options.overwrite;
   runner.progress = options.progress;
@@ -106,12 +115,20 @@ EvalResult RunEval(const Protocol& protocol, const EvalOptions& options) {
   AddCommonFields(options, method_options, records, benchmark, &s.summary);
   EvalResult result;
   result.summary = std::move(s.summary);
+  result.summary["run_config"] = run_config;
   result.pairs = std::move(s.pairs);
-  if (!options.out_dir.empty()) WriteOutputs(options.out_dir, result);
   // After the loop, from the records: a resumed run draws the same pictures.
   const int n = std::min<int>(options.viz_pairs, static_cast<int>(records.size()));
   for (int i = 0; i < n; ++i) {
     result.pictures.push_back(protocol.Picture(i, records[i], result.summary, matcher));
+  }
+  if (!options.out_dir.empty()) {
+    CommitEvalOutputs(
+        options.out_dir, &result.summary, result.pairs,
+        [&](const std::string& dir) {
+          if (options.write_extra) options.write_extra(result, dir);
+        },
+        replaces_other);
   }
   return result;
 }

@@ -5,6 +5,7 @@
 // else (the method and its cache, parallel evaluation with stored records
 // and resume, the common summary fields, atomic output, match pictures).
 
+#include <functional>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -26,11 +27,14 @@ struct EvalOptions {
   int max_keypoints = -1;  // -1: the protocol's budget (HPatches 1024, else 2048)
   int max_pairs = 0;       // evaluate only the first N pairs (0: all)
   std::string out_dir;     // empty: write nothing, no resume
-  int jobs = 0;            // pairs in parallel; <= 0: all cores
-  bool overwrite = false;  // recompute pairs stored in out_dir
+  int jobs = 0;            // pairs in parallel; <= 0: all cores (the CLI asks for >= 1)
+  bool overwrite = false;  // recompute, and replace results of another configuration in out_dir
   std::string cache_dir;   // on-disk feature/match cache; empty: memory only
   bool progress = true;
   int viz_pairs = 0;  // match pictures of the first N pairs (EvalResult::pictures)
+  // Writes what else belongs to the result (plots, match pictures) into the
+  // folder it is given; committed together with summary.json and pairs.jsonl.
+  std::function<void(const struct EvalResult& result, const std::string& dir)> write_extra;
 };
 
 // What a protocol's EvaluatePair / Picture use to match a pair: the run's
@@ -62,6 +66,12 @@ class Protocol {
   // Everything besides the method that determines a record (estimator,
   // thresholds, the pair list and its ground truth).
   virtual std::string RecordConfig() const = 0;
+  // What pair `index` is (its names and ground-truth values as parsed) and
+  // the files its record is computed from (images, texture coordinates,
+  // ground-truth files): with their content hashes they key the stored
+  // record, so a changed input is recomputed on resume.
+  virtual std::string PairKey(int index) const = 0;
+  virtual std::vector<std::string> PairInputFiles(int index) const = 0;
   // Error when the protocol cannot evaluate the method (default: methods
   // that need facade ground truth).
   virtual void CheckMethod(const Method& method) const;
@@ -90,8 +100,10 @@ void ResizedMatchPoints(const PairMatches& pm, const std::vector<size_t>* order,
 // the overrides of `options`.
 MethodOptions EvalMethodOptions(const EvalOptions& options, Benchmark benchmark);
 
-// Runs `protocol` with `options` and writes OUT/pairs.jsonl and
-// OUT/summary.json (each atomically) when out_dir is set.
+// Runs `protocol` with `options`. With out_dir set: refuses a folder that
+// holds another configuration's results (unless overwrite), resumes from the
+// stored records whose inputs are unchanged, and commits OUT/pairs.jsonl,
+// what write_extra writes and OUT/summary.json together (eval_outputs.h).
 EvalResult RunEval(const Protocol& protocol, const EvalOptions& options);
 
 // Checks what every eval shares (Error naming the option).

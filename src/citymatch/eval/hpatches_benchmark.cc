@@ -231,15 +231,22 @@ class HPatchesProtocol : public Protocol {
     config << "estimator=" << options_.estimator << "|thresholds=";
     for (double t : pair_options_.thresholds) config << FormatThreshold(t) << ",";
     config << "|subset=" << (options_.subset.empty() ? "all" : options_.subset);
-    std::ostringstream list;
-    list.precision(17);
-    for (const HPatchesPair& p : pairs_) {
-      list << p.name() << ":";
-      for (int i = 0; i < 9; ++i) list << p.query_from_reference(i / 3, i % 3) << " ";
-      list << "\n";
-    }
-    config << "|pairs=" << pairs_.size() << ":" << HashHex(list.str());
     return config.str();
+  }
+  // The GT enters as the homography values and its file's content.
+  std::string PairKey(int i) const override {
+    const HPatchesPair& p = pairs_[i];
+    std::ostringstream key;
+    key.precision(17);
+    key << p.name() << ":";
+    for (int k = 0; k < 9; ++k) key << p.query_from_reference(k / 3, k % 3) << " ";
+    return key.str();
+  }
+  std::vector<std::string> PairInputFiles(int i) const override {
+    const HPatchesPair& p = pairs_[i];
+    std::vector<std::string> files = {p.image0_path, p.image1_path};
+    if (!p.homography_path.empty()) files.push_back(p.homography_path);
+    return files;
   }
 
   json EvaluatePair(int i, const MatchContext& matcher) const override {

@@ -265,6 +265,7 @@ TEST(HPatchesBenchmark, DumpGraffitiMatchesForReference) {
   // Our own evaluation beside it, for the parity report.
   HPatchesEvalOptions o = GraffitiOptions();
   o.out_dir = std::string(out) + ".eval";
+  o.overwrite = true;  // a fresh report, whatever an earlier version left there
   RunHPatchesEval(o);
 }
 
@@ -320,9 +321,10 @@ TEST(HPatchesBenchmark, MatchesGlueFactoryReferenceOnGraffiti) {
   EXPECT_DOUBLE_EQ(s["best_ransac_th"].get<double>(), rs["best_ransac_th"].get<double>());
 }
 
+// Also without the checksum of pairs.jsonl, whose lines hold the times.
 json WithoutTimes(json s) {
   for (auto it = s.begin(); it != s.end();) {
-    if (it.key().rfind("time_", 0) == 0) {
+    if (it.key().rfind("time_", 0) == 0 || it.key() == "pairs_checksum") {
       it = s.erase(it);
     } else {
       ++it;

@@ -218,9 +218,13 @@ class MegaDepthProtocol : public Protocol {
   std::string RecordConfig() const override {
     std::string config = "estimator=" + options_.estimator + "|th=";
     for (double th : thresholds_) config += FormatThreshold(th) + ",";
-    config += "|pairs=" + HashHex(FormatCalibratedPairs(dataset_.pairs));
-    for (const CalibratedPair& p : dataset_.pairs) config += "|" + p.name0 + "," + p.name1;
-    return config;
+    // Each pair's line and images key its record (PairKey, PairInputFiles).
+    return config + "|pairs=" + dataset_.pairs_file;
+  }
+  std::string PairKey(int i) const override { return FormatCalibratedPairs({dataset_.pairs[i]}); }
+  std::vector<std::string> PairInputFiles(int i) const override {
+    const CalibratedPair& pair = dataset_.pairs[i];
+    return {dataset_.ImagePath(pair.name0), dataset_.ImagePath(pair.name1)};
   }
 
   json EvaluatePair(int i, const MatchContext& matcher) const override {

@@ -24,21 +24,26 @@ std::vector<nlohmann::json> RunPairs(int n, const std::function<nlohmann::json(i
     WriteFileAtomic(JoinPath(record_dir, "config.txt"), options.config + "\n");
   }
   auto record_path = [&](int i) { return JoinPath(record_dir, std::to_string(i) + ".json"); };
+  auto input_key = [&](int i) { return options.input_key ? options.input_key(i) : std::string(); };
 
   int reused = 0;
   if (!record_dir.empty() && !options.overwrite) {
     for (int i = 0; i < n; ++i) {
       const std::string path = record_path(i);
       if (!FileExists(path)) continue;
+      nlohmann::json j;
       try {
-        nlohmann::json j = nlohmann::json::parse(ReadFile(path));
-        if (j.is_object() && j.value("_config", "") == options.config && j.contains("record")) {
-          records[i] = std::move(j["record"]);
-          done[i] = 1;
-          ++reused;
-        }
+        j = nlohmann::json::parse(ReadFile(path));
       } catch (const std::exception&) {
         LogWarning(path + ": unreadable stored record, recomputing it");
+        continue;
+      }
+      // Outside the try: a missing input is the run's error, not the record's.
+      if (j.is_object() && j.contains("record") && j["_config"] == options.config &&
+          j["_inputs"] == input_key(i)) {
+        records[i] = std::move(j["record"]);
+        done[i] = 1;
+        ++reused;
       }
     }
   }
@@ -65,10 +70,14 @@ std::vector<nlohmann::json> RunPairs(int n, const std::function<nlohmann::json(i
       if (i >= n) return;
       if (done[i]) continue;
       try {
+        // The key before the evaluation: a file edited meanwhile is not
+        // stored under its new content.
+        const std::string key = record_dir.empty() ? std::string() : input_key(i);
         nlohmann::json rec = evaluate(i);
         if (!record_dir.empty()) {
           nlohmann::json stored;
           stored["_config"] = options.config;
+          stored["_inputs"] = key;
           stored["record"] = rec;
           WriteFileAtomic(record_path(i), stored.dump() + "\n");
         }

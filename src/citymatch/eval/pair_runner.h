@@ -16,6 +16,10 @@ struct PairRunnerOptions {
   // its options, estimator, thresholds, dataset file list). Stored records
   // of another configuration are never reused.
   std::string config;
+  // The key of pair i's inputs: the content hashes of every file its record
+  // is computed from (null: none). A stored record is reused only while its
+  // key is unchanged, so an edited image or ground-truth file is recomputed.
+  std::function<std::string(int)> input_key;
   int jobs = 0;            // <= 0: number of cores
   bool overwrite = false;  // recompute even when stored records exist
   bool progress = true;
@@ -26,16 +30,16 @@ struct PairRunnerOptions {
 // order, so results do not depend on the number of jobs. With out_dir set,
 // every record is written atomically to OUT/records/<config-hash>/<i>.json as
 // it completes, and a rerun with the same configuration reuses the stored
-// records (resume after Ctrl-C or kill -9). A stored record that fails to
-// parse is recomputed, never trusted. The first error thrown by `evaluate`
-// stops the run and is rethrown (records already written are kept).
+// records whose input_key is unchanged (resume after Ctrl-C or kill -9). A
+// stored record that fails to parse is recomputed, never trusted. The first error thrown by
+// `evaluate` stops the run and is rethrown (records already written are kept).
 std::vector<nlohmann::json> RunPairs(int n, const std::function<nlohmann::json(int)>& evaluate,
                                      const PairRunnerOptions& options);
 
 // One pair's matches as a match picture shows them (the apps layer draws).
 struct PairPicture {
   std::string image0, image1;  // full paths
-  cv::Mat rgb0, rgb1;           // when set, drawn instead of the files (a render, say)
+  cv::Mat rgb0, rgb1;          // when set, drawn instead of the files (a render, say)
   PairMatches matches;
   std::vector<bool> inlier;  // per match
   std::string title;

@@ -76,3 +76,31 @@ TEST(RunPairs, FirstErrorStopsAndIsRethrown) {
 
 }  // namespace
 }  // namespace citymatch
+
+namespace citymatch {
+namespace {
+
+TEST(RunPairs, ARecordWhoseInputsChangedIsRecomputed) {
+  const std::string dir = FreshDir("inputs");
+  std::atomic<int> calls{0};
+  auto eval = [&](int i) {
+    ++calls;
+    return nlohmann::json{{"i", i}};
+  };
+  std::vector<std::string> keys = {"a", "b", "c"};
+  PairRunnerOptions o;
+  o.out_dir = dir;
+  o.config = "A";
+  o.progress = false;
+  o.input_key = [&](int i) { return keys[i]; };
+  RunPairs(3, eval, o);
+  EXPECT_EQ(calls, 3);
+  keys[1] = "b, edited";
+  RunPairs(3, eval, o);
+  EXPECT_EQ(calls, 4);  // only pair 1
+  RunPairs(3, eval, o);
+  EXPECT_EQ(calls, 4);  // stored under its new key
+}
+
+}  // namespace
+}  // namespace citymatch

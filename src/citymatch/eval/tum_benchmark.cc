@@ -6,6 +6,7 @@
 #include <map>
 
 #include "citymatch/core/error.h"
+#include "citymatch/core/file_util.h"
 #include "citymatch/core/hash.h"
 #include "citymatch/core/log.h"
 #include "citymatch/core/timer.h"
@@ -136,6 +137,8 @@ class TumProtocol : public Protocol {
   Benchmark benchmark() const override { return Benchmark::kTum; }
   int NumPairs() const override { return static_cast<int>(dataset_.pairs.size()); }
   std::string RecordConfig() const override { return config_; }
+  std::string PairKey(int index) const override { return FormatTumPairs({dataset_.pairs[index]}); }
+  std::vector<std::string> PairInputFiles(int index) const override;
   // Every method runs on the textures, the oracle (which needs the facade
   // and the GT pose) included; renders have no oracle.
   void CheckMethod(const Method& method) const override;
@@ -165,6 +168,7 @@ class TumProtocol : public Protocol {
   std::map<std::string, TextureMapping> mappings_;
   std::vector<double> thresholds_;
   std::string config_;
+  std::vector<std::string> render_files_;  // render, scope all: every texture of the model
 };
 
 TumProtocol::TumProtocol(const TumEvalOptions& options) : options_(options) {
@@ -209,9 +213,10 @@ TumProtocol::TumProtocol(const TumEvalOptions& options) : options_(options) {
             "|refine=" + (options.refine ? "1" : "0") +
             "|iters=" + std::to_string(options.pnp_iterations) + "|th=";
   for (double t : thresholds_) config_ += FormatThreshold(t) + ",";
-  std::string listing;
-  for (const TumPair& p : dataset_.pairs) listing += p.facade_path + " " + p.image_path + "\n";
-  config_ += "|pairs=" + dataset_.pairs_file + "|" + HashHex(listing);
+  // The pairs themselves (their lines and files) key each record
+  // (PairKey, PairInputFiles): a run of the first N pairs resumes into the
+  // full run.
+  config_ += "|pairs=" + dataset_.pairs_file;
   if (render_) {
     char buf[200];
     std::snprintf(buf, sizeof(buf),
@@ -239,12 +244,23 @@ void TumProtocol::SetUpRender() {
   const FacadeSet facades = LoadFacadeSet(o.data_dir, /*require_images=*/false);
   if (o.render_scope == "all") {
     models_.emplace("", LoadRenderModel(facades));
+    for (const auto& entry : facades.image_paths) {
+      render_files_.push_back(JoinPath(facades.root, entry.second));
+    }
   } else {
     for (const TumPair& pair : dataset_.pairs) {
       const std::string& name = dataset_.FaceFor(pair).name;
       if (!models_.count(name)) models_.emplace(name, LoadRenderModel(facades, {name}));
     }
   }
+}
+
+std::vector<std::string> TumProtocol::PairInputFiles(int index) const {
+  const TumPair& pair = dataset_.pairs[index];
+  std::vector<std::string> files = {dataset_.CameraImagePath(pair), dataset_.FacadeImagePath(pair),
+                                    JoinPath(dataset_.root, "texture_coords.json")};
+  files.insert(files.end(), render_files_.begin(), render_files_.end());
+  return files;
 }
 
 EvalOptions TumProtocol::RunOptions() const {

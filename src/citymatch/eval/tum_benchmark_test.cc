@@ -108,9 +108,10 @@ const std::string& ProceduralData() {
   return dir;
 }
 
+// Also without the checksum of pairs.jsonl, whose lines hold the times.
 json WithoutTimes(json j) {
   for (auto it = j.begin(); it != j.end();) {
-    if (it.key().rfind("time", 0) == 0) {
+    if (it.key().rfind("time", 0) == 0 || it.key() == "pairs_checksum") {
       it = j.erase(it);
     } else {
       ++it;
