@@ -7,6 +7,7 @@
 
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
+#include "citymatch/eval/eval_outputs.h"
 
 namespace citymatch {
 namespace {
@@ -80,11 +81,31 @@ const std::vector<BenchmarkSpec>& Specs() {
   return kSpecs;
 }
 
-const json* FindColumnValue(const json& summary, const BenchmarkSpec::Column& column) {
+const json* FindColumnValue(const json& summary, const BenchmarkSpec::Column& column,
+                            std::string* found_key = nullptr) {
   for (const std::string& key : column.keys) {
-    if (summary.contains(key)) return &summary[key];
+    if (summary.contains(key)) {
+      if (found_key) *found_key = key;
+      return &summary[key];
+    }
   }
   return nullptr;
+}
+
+// Precisions, accuracies, AUCs and success rates lie in [0, 1]; counts,
+// times and mean errors are only >= 0.
+void CheckColumnValue(const json& v, const std::string& key, const std::string& file) {
+  if (v.is_null()) return;  // no value (no pair succeeded)
+  if (!v.is_number()) {
+    ThrowError(file + ": field '" + key + "': expected a number (or null), got " + v.dump());
+  }
+  const double x = v.get<double>();
+  const bool unbounded = key == "time_per_pair_s" || key == "mnum_matches" ||
+                         (key[0] == 'm' && key.find("_error") != std::string::npos);
+  if (!std::isfinite(x) || x < 0 || (!unbounded && x > 1)) {
+    ThrowError(file + ": field '" + key + "': " + v.dump() + " is out of range (expected " +
+               (unbounded ? "a number >= 0" : "a fraction in [0, 1]") + ")");
+  }
 }
 
 std::string FormatFixed(double v, int decimals) {
@@ -191,13 +212,21 @@ const BenchmarkSpec& GetBenchmarkSpec(Benchmark benchmark) {
 
 Benchmark DetectBenchmark(const json& summary, const std::string& file) {
   if (!summary.is_object()) ThrowError(file + ": expected a JSON object");
-  if (summary.contains("benchmark") && summary["benchmark"].is_string()) {
-    const std::string name = summary["benchmark"].get<std::string>();
+  if (summary.contains("benchmark")) {
+    const json& field = summary["benchmark"];
+    std::string known;
     for (const BenchmarkSpec& s : Specs()) {
-      if (BenchmarkName(s.benchmark) == name) return s.benchmark;
+      if (field.is_string() && BenchmarkName(s.benchmark) == field.get<std::string>()) {
+        return s.benchmark;
+      }
+      known += (known.empty() ? "" : ", ") + BenchmarkName(s.benchmark);
     }
-    if (name == "tum_facade" || name == "tum-facade") return Benchmark::kTum;
-    if (name == "megadepth" || name == "megadepth-1500") return Benchmark::kMegadepth1500;
+    if (field == "tum_facade" || field == "tum-facade") return Benchmark::kTum;
+    if (field == "megadepth" || field == "megadepth-1500") return Benchmark::kMegadepth1500;
+    // Never guessed from the other keys: an unknown benchmark's numbers are
+    // not comparable with any of these.
+    ThrowError(file + ": field 'benchmark': unknown benchmark " + field.dump() + " (expected " +
+               known + ")");
   }
   std::vector<Benchmark> found;
   for (const BenchmarkSpec& s : Specs()) {
@@ -226,10 +255,19 @@ std::vector<RunSummary> ReadRunSummaries(const std::vector<std::string>& dirs) {
     }
     try {
       run.summary = json::parse(ReadFile(run.file));
-    } catch (const json::parse_error& e) {
+    } catch (const json::exception& e) {  // syntax, or a number out of double range (1e999)
       ThrowError(run.file + ": malformed JSON: " + e.what());
     }
     run.benchmark = DetectBenchmark(run.summary, run.file);
+    for (const BenchmarkSpec::Column& c : GetBenchmarkSpec(run.benchmark).columns) {
+      std::string key;
+      if (const json* v = FindColumnValue(run.summary, c, &key))
+        CheckColumnValue(*v, key, run.file);
+    }
+    const std::string pairs_file = JoinPath(run.dir, "pairs.jsonl");
+    if (FileExists(pairs_file)) {
+      CheckPairsChecksum(run.summary, ReadFile(pairs_file), run.file, pairs_file);
+    }
     if (!runs.empty() && run.benchmark != runs[0].benchmark) {
       ThrowError("compare: the result directories mix benchmarks: " + runs[0].file + " is " +
                  BenchmarkName(runs[0].benchmark) + ", " + run.file + " is " +
@@ -364,7 +402,7 @@ std::vector<json> ReadPairRecords(const std::string& dir) {
     if (lines[i].find_first_not_of(" \t") == std::string::npos) continue;
     try {
       records.push_back(json::parse(lines[i]));
-    } catch (const json::parse_error& e) {
+    } catch (const json::exception& e) {
       ThrowInputError(file, static_cast<int>(i + 1), std::string("malformed JSON: ") + e.what());
     }
     if (!records.back().is_object()) {

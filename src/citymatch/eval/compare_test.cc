@@ -8,6 +8,8 @@
 
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
+#include "citymatch/core/test_util.h"
+#include "citymatch/eval/eval_outputs.h"
 
 namespace citymatch {
 namespace {
@@ -201,6 +203,63 @@ TEST(DetectBenchmark, FromKeysOrName) {
   EXPECT_EQ(DetectBenchmark(json{{"rel_pose_error@5deg", 0}}, "f"), Benchmark::kMegadepth1500);
   EXPECT_EQ(DetectBenchmark(json{{"benchmark", "hpatches"}}, "f"), Benchmark::kHpatches);
   EXPECT_THROW(DetectBenchmark(json{{"auc_R@1deg", 0}, {"H_error_ransac@1px", 0}}, "f"), Error);
+}
+
+TEST(DetectBenchmark, UnknownBenchmarkNameIsAnErrorNotTum) {
+  ExpectErrorContaining(
+      [] {
+        DetectBenchmark(json{{"benchmark", "kitti"}, {"auc_R@1deg", 0}}, "f.json");
+      },
+      {"f.json", "field 'benchmark'", "unknown benchmark \"kitti\"", "tum"});
+  ExpectErrorContaining(
+      [] {
+        DetectBenchmark(json{{"benchmark", 3}}, "f.json");
+      },
+      {"f.json", "field 'benchmark'"});
+}
+
+TEST(Compare, StringOutOfRangeAndOverflowingMetricsNameFileAndField) {
+  ScopedTempDir tmp;
+  json s = TumSummary("orb+nn", 0.5);
+  s["auc_R@1deg"] = "0.5";
+  const std::string text = MakeRun(tmp.path(), "text", s);
+  ExpectErrorContaining(
+      [&] { CompareTable({text}, "md"); },
+      {JoinPath(text, "summary.json"), "field 'auc_R@1deg'", "expected a number"});
+  s = TumSummary("orb+nn", 0.5);
+  s["mprec@5px"] = 1.5;
+  const std::string big = MakeRun(tmp.path(), "big", s);
+  ExpectErrorContaining([&] { CompareTable({big}, "csv"); },
+                        {JoinPath(big, "summary.json"), "field 'mprec@5px'", "out of range"});
+  s = TumSummary("orb+nn", 0.5);
+  s["time_per_pair_s"] = -1;
+  const std::string negative = MakeRun(tmp.path(), "negative", s);
+  ExpectErrorContaining([&] { CompareTable({negative}, "csv"); },
+                        {"field 'time_per_pair_s'", ">= 0"});
+  s = TumSummary("orb+nn", 0.5);
+  s["time_per_pair_s"] = 12.5;  // not a fraction: fine
+  s["auc_R@1deg"] = nullptr;    // no value: fine
+  CompareTable({MakeRun(tmp.path(), "ok", s)}, "md");
+
+  const std::string overflow = JoinPath(tmp.path(), "overflow");
+  tmp.Write("overflow/summary.json", "{\"method\": \"a\", \"auc_R@1deg\": 1e999}");
+  ExpectErrorContaining([&] { CompareTable({overflow}, "md"); },
+                        {JoinPath(overflow, "summary.json"), "malformed JSON"});
+  tmp.Write("overflow/pairs.jsonl", "{\"center_error\": 1e999}\n");
+  ExpectErrorContaining([&] { ReadPairRecords(overflow); },
+                        {JoinPath(overflow, "pairs.jsonl") + ":1:", "malformed JSON"});
+}
+
+TEST(Compare, PairsThatDoNotMatchTheSummaryChecksumAreRefused) {
+  ScopedTempDir tmp;
+  json s = TumSummary("orb+nn", 0.5);
+  const std::string lines = "{\"center_error\": 0.5}\n";
+  s["pairs_checksum"] = PairsChecksum(lines);
+  const std::string dir = MakeRun(tmp.path(), "run", s, lines);
+  CompareTable({dir}, "md");
+  WriteFileAtomic(JoinPath(dir, "pairs.jsonl"), lines + lines);
+  ExpectErrorContaining([&] { CompareTable({dir}, "md"); },
+                        {JoinPath(dir, "pairs.jsonl"), "does not match"});
 }
 
 }  // namespace
