@@ -44,6 +44,15 @@ std::vector<CalibratedPair> ReadCalibratedPairs(const std::string& pairs_file) {
           }
         }
         CheckPoseFileRotation(pairs_file, line, r);
+        // Without a baseline E = [t]x R vanishes: every epipolar error is 0
+        // (precision 1 whatever the matches) and the translation direction
+        // has no ground truth. The pair cannot be scored, so it is refused
+        // rather than scored as perfect.
+        if (!(t.norm() > 0)) {
+          ThrowInputError(pairs_file, line,
+                          "t is zero: a pair without a baseline has no epipolar geometry to "
+                          "evaluate (remove the line)");
+        }
         p.cam1_from_cam0 = Rigid3d(r, t);
         pairs.push_back(p);
       });

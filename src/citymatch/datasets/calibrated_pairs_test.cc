@@ -77,6 +77,12 @@ TEST(CalibratedPairs, ErrorsNameFileLineAndProblem) {
                         {lower + ":1:", "K0 is not an intrinsic matrix", "upper triangular"});
   const std::string skew = dir.Write("s.txt", Line("100 2 50 0 110 40 0 0 1", kK, kIdentityPose));
   ExpectErrorContaining([&] { ReadCalibratedPairs(skew); }, {skew + ":1:", "skew"});
+
+  // t = 0: no epipolar geometry (E = 0 would score every match as precise).
+  const std::string no_baseline =
+      dir.Write("t0.txt", good + Line(kK, kK, "1 0 0 0 1 0 0 0 1 0 0 0"));
+  ExpectErrorContaining([&] { ReadCalibratedPairs(no_baseline); },
+                        {no_baseline + ":2:", "t is zero", "epipolar"});
 }
 
 TEST(CalibratedPairs, MissingImageNamesFileAndLine) {
