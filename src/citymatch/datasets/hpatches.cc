@@ -73,9 +73,12 @@ std::vector<HPatchesPair> ListHPatchesPairs(const std::string& root, const std::
   }
   const std::string dir = HPatchesSequencesDir(root);
   std::vector<std::string> sequences;
-  for (const fs::directory_entry& e : fs::directory_iterator(dir)) {
-    if (e.is_directory()) sequences.push_back(e.path().filename().string());
+  std::error_code ec;
+  for (const fs::directory_entry& e : fs::directory_iterator(dir, ec)) {
+    std::error_code entry_ec;
+    if (e.is_directory(entry_ec)) sequences.push_back(e.path().filename().string());
   }
+  if (ec) ThrowError(dir + ": cannot list the HPatches sequences: " + ec.message());
   // Byte order, as Python's sorted() on the names.
   std::sort(sequences.begin(), sequences.end());
   const std::vector<std::string>& excluded = HPatchesExcludedSequences();

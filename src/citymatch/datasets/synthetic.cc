@@ -325,6 +325,14 @@ SynthReport PairsSynthesizer::Run() {
   }
   progress.Update(static_cast<int>(pairs_.size()));
   progress.Finish();
+  // Nothing rendered: an earlier dataset in the folder keeps its pairs.txt
+  // and texture_coords.json instead of being emptied.
+  if (report_.written == 0) {
+    ThrowError(options_.pairs_file + ": no pair rendered (" +
+               std::to_string(report_.skipped_coverage) + " below --min-coverage, " +
+               std::to_string(report_.skipped_other) + " for other reasons); " + options_.out_dir +
+               " was not written");
+  }
   WriteFileAtomic(JoinPath(options_.out_dir, "texture_coords.json"), out_coords_.dump(2) + "\n");
   WriteFileAtomic(JoinPath(options_.out_dir, "pairs.txt"),
                   FormatTumPairs(out_pairs_));  // last: marks completion
@@ -353,6 +361,7 @@ Rigid3d NearestRotationKeepingCenter(const Rigid3d& pose) {
 SynthReport SynthesizeFromPairs(const SynthFromPairsOptions& options) {
   if (options.pairs_file.empty()) ThrowError("synth: no pairs file given");
   if (options.out_dir.empty()) ThrowError("synth: no output folder given");
+  CheckOutputFolder(options.out_dir, "synth --out");
   return PairsSynthesizer(options).Run();
 }
 

@@ -256,6 +256,7 @@ void WriteOutputs(const SynthProceduralOptions& options, const Eigen::Vector3d& 
 
 SynthReport SynthesizeProcedural(const SynthProceduralOptions& options) {
   CheckOptions(options);
+  CheckOutputFolder(options.out_dir, "synth --out");
   Rand rng(MixSeed(options.seed, 0xFACADE));
   const Eigen::Vector3d offset(options.origin_easting, options.origin_northing,
                                options.ground_height);

@@ -223,7 +223,21 @@ PairSelectionReport RunPairsSelection(const PairSelectionOptions& options) {
   }
   const FacadeSet facades = LoadFacadeSet(options.facades_dir, /*require_images=*/false);
   const std::vector<CameraListEntry> cameras = ReadCameraList(options.cameras_file);
+  // An empty selection would replace an earlier pairs file with nothing.
+  if (cameras.empty()) {
+    ThrowError(options.cameras_file + ": no camera lines (empty file?); " +
+               (options.out_file.empty() ? std::string("nothing selected")
+                                         : options.out_file + " was not written"));
+  }
   PairSelectionReport report = SelectPairs(facades, cameras, options);
+  if (report.pairs.empty() && !options.out_file.empty()) {
+    ThrowError(options.out_file + ": not written: no facade/camera pair passed the selection (" +
+               std::to_string(report.rejected_behind) + " behind, " +
+               std::to_string(report.rejected_distance) + " too far, " +
+               std::to_string(report.rejected_angle) + " too oblique, " +
+               std::to_string(report.rejected_visible) + " too little visible, " +
+               std::to_string(report.rejected_occluded) + " occluded)");
+  }
   if (!options.out_file.empty()) {
     WriteFileAtomic(options.out_file, FormatTumPairs(SelectedTumPairs(report, facades, cameras)));
   }
