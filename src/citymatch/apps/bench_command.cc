@@ -96,8 +96,10 @@ void AddBenchCommands(CLI::App* app, CommandList* commands) {
   CLI::App* extract = bench->add_subcommand("extract", "time per image of an extractor");
   BenchExtractOptions& e = s->extract;
   extract->add_option("--method", s->method, "method name")->required();
-  extract->add_option("--size", e.size, "long side in px")->capture_default_str();
-  extract->add_option("--repeat", e.repeat, "timed runs")->capture_default_str();
+  extract->add_option("--size", e.size, "long side in px")
+      ->check(AtLeast(1))
+      ->capture_default_str();
+  extract->add_option("--repeat", e.repeat, "timed runs")->check(AtLeast(1))->capture_default_str();
   extract->add_option("--image", e.image, "image to extract (default: a procedural street image)");
   AddSetOption(extract, &s->sets);
   extract->add_flag("--synthetic-weights", s->synthetic_weights, kSyntheticHelp);
@@ -106,11 +108,14 @@ void AddBenchCommands(CLI::App* app, CommandList* commands) {
       "match", "time per pair of a matcher (2048 keypoints per image) and peak memory");
   BenchMatchOptions& m = s->match;
   match->add_option("--method", s->method, "method name")->required();
-  match->add_option("--size", m.size,
-                    "long side in px (default: the method's reference, 1600; LoFTR 1024)");
+  match
+      ->add_option("--size", m.size,
+                   "long side in px (default: the method's reference, 1600; LoFTR 1024)")
+      ->check(AtLeast(1));
   match->add_option("--keypoints", m.keypoints, "keypoints per image (LoFTR: matches)")
+      ->check(AtLeast(1))
       ->capture_default_str();
-  match->add_option("--repeat", m.repeat, "timed runs")->capture_default_str();
+  match->add_option("--repeat", m.repeat, "timed runs")->check(AtLeast(1))->capture_default_str();
   match->add_option("--image0", m.image0, "first image (default: a procedural facade)");
   match->add_option("--image1", m.image1, "second image (default: a procedural view)");
   AddSetOption(match, &s->sets);
@@ -122,8 +127,12 @@ void AddBenchCommands(CLI::App* app, CommandList* commands) {
   render->add_option("--data", ro->data, "dataset in the seed layout")->capture_default_str();
   render->add_option("--pairs", ro->pairs, "its pairs file (the first pair's camera and pose)")
       ->capture_default_str();
-  render->add_option("--size", ro->size, "long side of the render in px")->capture_default_str();
-  render->add_option("--repeat", ro->repeat, "timed runs")->capture_default_str();
+  render->add_option("--size", ro->size, "long side of the render in px")
+      ->check(AtLeast(1))
+      ->capture_default_str();
+  render->add_option("--repeat", ro->repeat, "timed runs")
+      ->check(AtLeast(1))
+      ->capture_default_str();
   commands->push_back({render, [ro] { return RunBenchRender(*ro); }});
   commands->push_back(
       {extract, [s] { return RunBench(*s, s->extract, BenchExtract, FormatBenchExtract); }});

@@ -35,7 +35,8 @@ int RunCli(int argc, char** argv) {
                  "~/.cache/citymatch/weights)");
   int threads = 0;
   app.add_option("--threads", threads,
-                 "LibTorch intra-op threads (default: all cores, or $CITYMATCH_TORCH_THREADS)");
+                 "LibTorch intra-op threads (default: all cores, or $CITYMATCH_TORCH_THREADS)")
+      ->check(AtLeast(0));
 
   // `citymatch --help` lists the subcommands in this order.
   CommandList commands;
@@ -50,7 +51,12 @@ int RunCli(int argc, char** argv) {
   AddCompareCommand(&app, &commands);
   AddDemoCommand(&app, &commands);
 
-  CLI11_PARSE(app, argc, argv);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    // --help and --version exit 0; a bad option or value is a user error: 1.
+    return app.exit(e) == 0 ? 0 : 1;
+  }
   if (quiet) SetLogLevel(LogLevel::kWarning);
   if (!weights_dir.empty()) SetWeightsDir(weights_dir);
   if (threads < 0) ThrowError("--threads: expected a positive count");

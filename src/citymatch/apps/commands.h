@@ -34,6 +34,11 @@ void AddDemoCommand(CLI::App* app, CommandList* commands);
 void AddSetOption(CLI::App* cmd, std::vector<std::string>* sets);
 MethodSettings ParseSets(const std::vector<std::string>& sets);
 
+// Checks of numeric options whose messages read "--jobs: must be >= 1, got
+// 0" (CLI11's own ranges print the limits of a double).
+CLI::Validator AtLeast(double min);  // value >= min
+CLI::Validator Positive();           // value > 0
+
 // The synth report as `synth` and `demo` show it: messages on stderr, the
 // counts on stdout.
 void PrintSynthReport(const SynthReport& report);

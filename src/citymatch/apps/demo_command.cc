@@ -37,7 +37,8 @@ void AddDemoCommand(CLI::App* app, CommandList* commands) {
       "demo", "generate the built-in procedural dataset and compare every available method");
   cmd->add_option("--out", o->out_dir, "keep data and results in this folder");
   cmd->add_flag("--keep", o->keep, "keep the temporary folder");
-  cmd->add_option("--max-pairs", o->max_pairs, "evaluate only the first N pairs")
+  cmd->add_option("--max-pairs", o->max_pairs, "evaluate only the first N pairs (0: all)")
+      ->check(AtLeast(0))
       ->capture_default_str();
   cmd->add_option("--seed", o->seed, "seed of the procedural scene")->capture_default_str();
   commands->push_back({cmd, [o] { return RunDemoCommand(*o); }});

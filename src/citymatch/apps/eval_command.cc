@@ -38,18 +38,18 @@ void AddCommonOptions(CLI::App* cmd, Benchmark benchmark, const std::string& dat
   cmd->add_option("--method", o.method, "method name (see `citymatch methods`)")->required();
   cmd->add_option("--out", s->out,
                   "output folder (default results/" + BenchmarkName(benchmark) + "_<method>)");
-  cmd->add_option("--resize", o.resize, resize_help)->check(CLI::NonNegativeNumber);
+  cmd->add_option("--resize", o.resize, resize_help)->check(AtLeast(0));
   cmd->add_option("--max-pairs", o.max_pairs, "evaluate only the first N pairs (0: all)")
-      ->check(CLI::NonNegativeNumber)
+      ->check(AtLeast(0))
       ->capture_default_str();
   cmd->add_option("--jobs", o.jobs, "pairs evaluated in parallel, >= 1 (default: all cores)")
-      ->check(CLI::PositiveNumber);
+      ->check(AtLeast(1));
   cmd->add_flag("--overwrite", o.overwrite,
                 "recompute every pair and replace results of another configuration in --out");
   cmd->add_option("--cache-dir", o.cache_dir,
                   "feature/match cache (default ~/.cache/citymatch/features; '' disables)");
   cmd->add_option("--viz", o.viz_pairs, "write match pictures of the first N pairs to OUT/viz")
-      ->check(CLI::NonNegativeNumber);
+      ->check(AtLeast(0));
   AddSetOption(cmd, &s->sets);
 }
 
@@ -103,7 +103,7 @@ void AddTumCommand(CLI::App* eval, CommandList* commands) {
                 "skip (and count) pairs whose camera image is absent instead of failing");
   cmd->add_flag("--refine", o.refine, "Levenberg-Marquardt refinement of the PnP inliers");
   cmd->add_option("--pnp-iterations", o.pnp_iterations, "RANSAC iterations (OpenCV default 100)")
-      ->check(CLI::PositiveNumber)
+      ->check(AtLeast(1))
       ->capture_default_str();
   AddEstimatorOption(cmd, &o.estimator, "PnP estimator: opencv (reference) or magsac");
   cmd->add_option(
@@ -118,7 +118,7 @@ void AddTumCommand(CLI::App* eval, CommandList* commands) {
                   "render: the prior is the GT moved by exactly POS_M metres (random direction) "
                   "and turned by exactly ROT_DEG degrees (random axis)")
       ->expected(2)
-      ->check(CLI::NonNegativeNumber);
+      ->check(AtLeast(0));
   cmd->add_option("--prior-seed", o.prior_seed, "render: seed of the prior perturbations")
       ->capture_default_str();
   cmd->add_option("--render-scope", o.render_scope,

@@ -184,11 +184,13 @@ void AddLocalizeCommand(CLI::App* app, CommandList* commands) {
   cmd->add_option("--prior-sigma", s->prior_sigma,
                   "with --priors: POS_M ROT_DEG, the priors' standard deviations (default 5 5; "
                   "search radius 3 sigma, at least 5 m)")
-      ->expected(2);
+      ->expected(2)
+      ->check(Positive());
   cmd->add_option("--prior-noise", s->prior_noise,
                   "with --priors, for experiments: perturb each prior by exactly POS_M metres "
                   "and ROT_DEG degrees in seeded random directions")
-      ->expected(2);
+      ->expected(2)
+      ->check(AtLeast(0));
   cmd->add_option("--prior-seed", s->trajectory.prior_seed, "seed of --prior-noise")
       ->capture_default_str()
       ->each([s](const std::string&) { s->seed_given = true; });
@@ -205,6 +207,7 @@ void AddLocalizeCommand(CLI::App* app, CommandList* commands) {
   s->prior_radius =
       cmd->add_option("--prior-radius", lo.prior_radius_m,
                       "metres around the prior (default 20; with --prior-pose 3 sigma, at least 5)")
+          ->check(Positive())
           ->capture_default_str()
           ->each([s](const std::string&) { s->radius_given = true; });
   cmd->add_option("--reference", lo.reference,
@@ -220,19 +223,24 @@ void AddLocalizeCommand(CLI::App* app, CommandList* commands) {
   cmd->add_option("--render-rounds", lo.max_render_rounds,
                   "render reference: at most this many renders (stops when the pose moves < 1 cm "
                   "and 0.01 deg)")
+      ->check(AtLeast(1))
       ->capture_default_str();
   cmd->add_option("--method", lo.method, "matching method")->capture_default_str();
   cmd->add_option("--min-inliers", lo.min_inliers, "acceptance: PnP inliers at least")
+      ->check(AtLeast(0))
       ->capture_default_str();
   cmd->add_option("--min-inlier-spread", lo.min_inlier_spread,
                   "acceptance: the inliers' smaller principal std at least this fraction of the "
                   "image diagonal")
+      ->check(CLI::Range(0.0, 1.0))
       ->capture_default_str();
   cmd->add_option("--max-center-std", lo.max_center_std_m,
                   "acceptance: largest per-axis std of the camera centre (m)")
+      ->check(Positive())
       ->capture_default_str();
   cmd->add_option("--max-rotation-std", lo.max_rotation_std_deg,
                   "acceptance: largest rotation std (deg)")
+      ->check(Positive())
       ->capture_default_str();
   cmd->add_option("--estimator", lo.estimator, "PnP estimator: opencv or magsac")
       ->check(CLI::IsMember({"opencv", "magsac"}))

@@ -38,11 +38,14 @@ void AddPairsCommand(CLI::App* app, CommandList* commands) {
       ->required();
   cmd->add_option("--out", ps.out_file, "pairs file to write")->required();
   cmd->add_option("--max-distance", ps.max_distance_m, "metres (0: no limit)")
+      ->check(AtLeast(0))
       ->capture_default_str();
   cmd->add_option("--min-visible", ps.min_visible, "least visible fraction (see --visible-measure)")
+      ->check(CLI::Range(0.0, 1.0))
       ->capture_default_str();
   cmd->add_option("--max-angle", ps.max_angle_deg,
                   "largest angle between the view and the facade normal (deg)")
+      ->check(CLI::Range(0.0, 180.0))
       ->capture_default_str();
   cmd->add_flag("--occlusion", ps.occlusion, "drop pairs hidden by other faces (depth test)");
   cmd->add_option("--visible-measure", s->measure,

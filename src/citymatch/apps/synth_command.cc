@@ -55,10 +55,12 @@ void AddSynthCommand(CLI::App* app, CommandList* commands) {
                 "generate textures, a street scene and a trajectory (needs no input)");
   cmd->add_option("--out", s->out, "output dataset folder")->required();
   cmd->add_option("--max-pairs", s->max_pairs, "stop after writing N pairs (0: all)")
+      ->check(AtLeast(0))
       ->capture_default_str();
   cmd->add_option("--seed", s->seed, "random seed")->capture_default_str();
   cmd->add_option("--min-coverage", s->min_coverage,
                   "skip pairs whose facade covers less than this fraction of the image")
+      ->check(CLI::Range(0.0, 1.0))
       ->capture_default_str();
   commands->push_back({cmd, [s] { return RunSynth(*s); }});
 }
