@@ -1,8 +1,11 @@
 #include "citymatch/core/staged_dir.h"
 
+#include <signal.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
+#include <cstdlib>
 #include <filesystem>
 #include <random>
 
@@ -47,6 +50,27 @@ void MoveInto(const fs::path& staged, const fs::path& target) {
   if (ec) ThrowError(target.string() + ": cannot move the new output into place: " + ec.message());
 }
 
+// Staging folders (".staging-<pid>-<n>") and folders moved aside
+// (".<name>.old-<pid>-<n>") of runs that were killed: removed when their
+// process is gone, so an interrupted run leaves no clutter for long.
+void RemoveLeftovers(const std::string& dir) {
+  std::error_code ec;
+  for (const fs::directory_entry& e : fs::directory_iterator(dir, ec)) {
+    const std::string name = e.path().filename().string();
+    size_t at = std::string::npos;
+    if (name.rfind(".staging-", 0) == 0) {
+      at = std::string(".staging-").size();
+    } else if (name[0] == '.' && name.find(".old-") != std::string::npos) {
+      at = name.find(".old-") + 5;
+    }
+    if (at == std::string::npos) continue;
+    const long pid = std::strtol(name.c_str() + at, nullptr, 10);
+    if (pid <= 0 || ::kill(static_cast<pid_t>(pid), 0) == 0 || errno != ESRCH) continue;
+    std::error_code remove_ec;
+    fs::remove_all(e.path(), remove_ec);
+  }
+}
+
 }  // namespace
 
 StagedDir::StagedDir(const std::string& dir) : dir_(dir) {
@@ -55,6 +79,7 @@ StagedDir::StagedDir(const std::string& dir) : dir_(dir) {
     ThrowError(dir + ": exists and is not a folder (expected an output folder)");
   }
   CreateDirectories(dir);
+  RemoveLeftovers(dir);
   staging_ = JoinPath(dir, ".staging-" + UniqueSuffix());
   CreateDirectories(staging_);
 }

@@ -1,6 +1,7 @@
 #include "citymatch/core/staged_dir.h"
 
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <filesystem>
 #include <stdexcept>
@@ -58,6 +59,20 @@ TEST(StagedDir, AFailedResultLeavesTheEarlierOutputs) {
   EXPECT_EQ(ReadFile(JoinPath(tmp.path(), "summary.json")), "old summary");
   EXPECT_EQ(ReadFile(JoinPath(tmp.path(), "pairs.jsonl")), "old pairs");
   EXPECT_EQ(Entries(tmp.path()), 2u);  // the staging folder is gone
+}
+
+TEST(StagedDir, LeftoversOfKilledRunsAreRemoved) {
+  ScopedTempDir tmp;
+  // No process has this id (above any pid_max), so the run is gone.
+  tmp.Write(".staging-999999999-1/pairs.jsonl", "half");
+  tmp.Write(".viz.old-999999999-2/pair_0000.png", "old");
+  tmp.Write(".staging-" + std::to_string(::getpid()) + "-3/x", "a live run's");
+  tmp.Write("summary.json", "kept");
+  StagedDir staged(tmp.path());
+  EXPECT_FALSE(fs::exists(JoinPath(tmp.path(), ".staging-999999999-1")));
+  EXPECT_FALSE(fs::exists(JoinPath(tmp.path(), ".viz.old-999999999-2")));
+  EXPECT_TRUE(fs::exists(JoinPath(tmp.path(), ".staging-" + std::to_string(::getpid()) + "-3")));
+  EXPECT_TRUE(fs::exists(JoinPath(tmp.path(), "summary.json")));
 }
 
 TEST(StagedDir, OutputFolderThatIsAFileIsAnError) {
