@@ -155,6 +155,12 @@ TEST(PairSelection, DistanceAndAngleFilters) {
     }
   }
   EXPECT_TRUE(near_found);
+
+  // Nothing passes (1 m): the earlier pairs file stays, the error names it.
+  const std::string before = ReadFile(opt.out_file);
+  opt.max_distance_m = 1;
+  ExpectErrorContaining([&] { RunPairsSelection(opt); }, {opt.out_file, "not written", "too far"});
+  EXPECT_EQ(ReadFile(opt.out_file), before);
 }
 
 TEST(PairSelection, CameraListErrorsNameTheLine) {
