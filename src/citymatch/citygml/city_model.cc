@@ -5,6 +5,7 @@
 #include <cctype>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -47,6 +48,28 @@ std::string ResolveTexturePath(const std::string& model_file, const std::string&
   }
   if (IsAbsolutePath(decoded)) return decoded;
   return JoinPath(DirName(model_file), decoded);
+}
+
+bool PathInsideFolder(const std::string& folder, const std::string& path) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  const fs::path root = fs::weakly_canonical(fs::absolute(folder.empty() ? "." : folder, ec), ec);
+  if (ec) return false;
+  const fs::path p = fs::weakly_canonical(fs::absolute(path, ec), ec);
+  if (ec) return false;
+  // Both are canonical, so a path inside the folder is relative to it
+  // without "..".
+  const fs::path rel = p.lexically_relative(root);
+  return !rel.empty() && rel != "." && *rel.begin() != "..";
+}
+
+void CheckModelFileSize(const std::string& path, unsigned long long max_bytes) {
+  std::error_code ec;
+  const auto size = std::filesystem::file_size(path, ec);
+  if (!ec && size > max_bytes) {
+    ThrowError(path + ": " + std::to_string(size >> 20) + " MiB, larger than the " +
+               std::to_string(max_bytes >> 20) + " MiB this reader accepts; split the model");
+  }
 }
 
 void AddModelWarning(CityModel* model, const std::string& warning) {

@@ -28,6 +28,7 @@
 
 #include "citymatch/citygml/city_model.h"
 #include "citymatch/citygml/reader_util.h"
+#include "citymatch/citygml/xml_guard.h"
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
 #include "citymatch/core/log.h"
@@ -239,9 +240,13 @@ std::shared_ptr<const citygml::CityModel> Parse(const std::string& path, const s
   } catch (const std::exception& e) {
     ThrowError(path + ": CityGML parser failed: " + e.what());
   } catch (...) {
-    // Xerces exceptions do not derive from std::exception.
+    // Xerces exceptions do not derive from std::exception, and libcitygml
+    // passes them on without their position: our scanner finds the line.
     const auto errors = logger->errors();
-    ThrowError(path + ": malformed XML" + (errors.empty() ? "" : ": " + errors.front()));
+    std::string what;
+    const int line = FindXmlSyntaxError(text, &what);
+    if (line == 0) what = errors.empty() ? "the XML parser gave no position" : errors.front();
+    ThrowInputError(path, line, "malformed XML: " + what);
   }
 }
 
@@ -292,7 +297,10 @@ std::string SrsName(const citygml::CityModel& city, const std::string& text) {
 
 CityModel ReadCityGml(const std::string& path) {
   if (!FileExists(path)) ThrowError(path + ": CityGML file not found");
+  CheckModelFileSize(path, kMaxCityGmlBytes);
   const std::string text = ReadFile(path);
+  // Before Xerces sees it: no entity expansion, no external DTD.
+  CheckXmlIsSafe(path, text);
   CityModel model;
   model.file = path;
   model.format = "CityGML";

@@ -11,6 +11,19 @@ namespace citymatch {
 // percent escapes (%20) occur in exports, backslashes in Windows ones.
 std::string ResolveTexturePath(const std::string& model_file, const std::string& uri);
 
+// Whether `path` (a resolved texture path) lies inside `folder` once both
+// are made absolute and their symlinks and ".." resolved (as far as they
+// exist): a texture reached through "../", an absolute path or a symlink
+// leading out of the folder is outside.
+bool PathInsideFolder(const std::string& folder, const std::string& path);
+
+// Whole files are read into memory (and CityJSON into a DOM several times
+// larger), so a file above these sizes is refused before reading, with an
+// Error naming it, instead of exhausting memory.
+constexpr unsigned long long kMaxCityGmlBytes = 4ull << 30;
+constexpr unsigned long long kMaxCityJsonBytes = 1ull << 30;
+void CheckModelFileSize(const std::string& path, unsigned long long max_bytes);
+
 // Appends the warning to model->warnings and logs it.
 void AddModelWarning(CityModel* model, const std::string& warning);
 
