@@ -37,6 +37,9 @@ void AddCitygmlCommands(CLI::App* app, CommandList* commands) {
       ->add_option("--height-offset", ex->height_offset,
                    "metres added to every height (height-system differences)")
       ->capture_default_str();
+  extract->add_flag("--allow-outside-textures", ex->allow_outside_textures,
+                    "read textures outside the model file's folder (../, absolute paths, "
+                    "symlinks); by default such surfaces are skipped with a warning");
   commands->push_back({extract, [ex] {
                          const ExtractReport report = RunCitygmlExtract(*ex);
                          std::cout << report.Format();

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cctype>
 #include <cmath>
+#include <cstdio>
 #include <mutex>
 #include <regex>
 
@@ -45,8 +46,8 @@ bool NorthFirst(PJ_CONTEXT* ctx, PJ* crs) {
   PJ* cs = proj_crs_get_coordinate_system(ctx, horizontal);
   if (cs != nullptr) {
     const char* direction = nullptr;
-    if (proj_cs_get_axis_info(ctx, cs, 0, nullptr, nullptr, &direction, nullptr, nullptr,
-                              nullptr, nullptr) &&
+    if (proj_cs_get_axis_info(ctx, cs, 0, nullptr, nullptr, &direction, nullptr, nullptr, nullptr,
+                              nullptr) &&
         direction != nullptr) {
       std::string d = direction;
       std::transform(d.begin(), d.end(), d.begin(), ::tolower);
@@ -66,8 +67,7 @@ std::string NormalizeCrsName(const std::string& srs_name) {
   std::smatch m;
   // Compound URN: urn:ogc:def:crs,crs:EPSG::25832,crs:EPSG::7837
   static const std::regex kCompound(
-      R"(urn:ogc:def:crs,crs:EPSG:[0-9.]*:([0-9]+),crs:EPSG:[0-9.]*:([0-9]+))",
-      std::regex::icase);
+      R"(urn:ogc:def:crs,crs:EPSG:[0-9.]*:([0-9]+),crs:EPSG:[0-9.]*:([0-9]+))", std::regex::icase);
   if (std::regex_search(s, m, kCompound)) return "EPSG:" + m[1].str() + "+" + m[2].str();
   static const std::regex kUrn(R"(^urn:(x-)?ogc:def:crs:EPSG:[0-9.]*:([0-9]+)$)",
                                std::regex::icase);
@@ -127,11 +127,10 @@ Eigen::Vector3d CrsTransform::Apply(const Eigen::Vector3d& source) const {
   PJ_COORD in = proj_coord(source.x(), source.y(), source.z(), 0);
   proj_errno_reset(impl_->transform);
   const PJ_COORD out = proj_trans(impl_->transform, PJ_FWD, in);
-  if (proj_errno(impl_->transform) != 0 || !std::isfinite(out.xyz.x) ||
-      !std::isfinite(out.xyz.y)) {
-    ThrowError("coordinate transformation " + impl_->description + " failed for (" +
-               std::to_string(source.x()) + ", " + std::to_string(source.y()) + ", " +
-               std::to_string(source.z()) + ")");
+  if (proj_errno(impl_->transform) != 0 || !std::isfinite(out.xyz.x) || !std::isfinite(out.xyz.y)) {
+    char at[120];
+    std::snprintf(at, sizeof(at), "(%.10g, %.10g, %.6g)", source.x(), source.y(), source.z());
+    ThrowError("coordinate transformation " + impl_->description + " failed for " + at);
   }
   double x = out.xyz.x, y = out.xyz.y;
   if (impl_->swap_output) std::swap(x, y);

@@ -12,6 +12,8 @@
 #include <sstream>
 
 #include "citymatch/citygml/crs.h"
+#include "citymatch/citygml/reader_util.h"
+#include "citymatch/citygml/staging_dir.h"
 #include "citymatch/citygml/texture_coords_io.h"
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
@@ -22,12 +24,17 @@
 namespace citymatch {
 namespace {
 
-// st may sit a float rounding step outside [0, 1] (libcitygml stores float).
-constexpr double kStTolerance = 1e-6;
 // Crop edges: an st exactly on a pixel edge must not pull in the neighbour.
 constexpr double kPixelEdgeTolerance = 1e-3;
 constexpr double kMinArea = 1e-6;        // m^2: below this a ring is degenerate
 constexpr double kPlanarityWarn = 0.05;  // m
+
+// Numbers in messages: short, whatever their size ("%.6g", not 310 digits).
+std::string Short(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof(buf), "%.6g", v);
+  return buf;
+}
 
 std::string Sanitize(const std::string& s) {
   std::string o;
@@ -53,7 +60,8 @@ struct TextureCache {
       try {
         if (!FileExists(path)) ThrowError("texture file not found: " + path);
         img = std::make_shared<cv::Mat>(LoadImageRGB(path));
-      } catch (const Error& e) {
+      } catch (const std::exception& e) {
+        // A broken image costs its surfaces only (OpenCV may throw too).
         failures[path] = e.what();
       }
       it = images.emplace(path, img).first;
@@ -133,7 +141,9 @@ namespace {
 // passes the checks in order, the first failing one naming the skip reason.
 class FacadeExtractor {
  public:
-  explicit FacadeExtractor(const ExtractOptions& options) : options_(options) {}
+  // `staging`: where the files go until the commit (null: nothing written).
+  FacadeExtractor(const ExtractOptions& options, const StagingDir* staging)
+      : options_(options), staging_(staging) {}
   void AddSurface(const CityModel& model, const Surface& s);
   // texture_coords.json and facades.json, unless write_images is off.
   void WriteIndex() const;
@@ -160,6 +170,7 @@ class FacadeExtractor {
   void Keep(const Surface& s, const SurfaceTexture& tex, const cv::Mat& crop, ExtractedFacade f);
 
   const ExtractOptions& options_;
+  const StagingDir* staging_;
   ExtractReport report_;
   TextureCache cache_;
   std::set<std::string> used_names_;
@@ -200,6 +211,12 @@ void FacadeExtractor::AddSurface(const CityModel& model, const Surface& s) {
 void FacadeExtractor::AddTexture(const CityModel& model, const Surface& s,
                                  const SurfaceTexture& tex) {
   const std::string where = model.file + ": surface '" + s.id + "' (theme '" + tex.theme + "'): ";
+  if (!options_.allow_outside_textures && !PathInsideFolder(DirName(model.file), tex.image_path)) {
+    Skip("outside_texture", where + "texture '" + tex.image_uri + "' (" + tex.image_path +
+                                ") lies outside the model's folder; not read (use "
+                                "--allow-outside-textures to read it)");
+    return;
+  }
   if (!CheckSt(where, s, tex)) return;
   ExtractedFacade f;
   f.id = s.id;
@@ -228,18 +245,17 @@ bool FacadeExtractor::CheckSt(const std::string& where, const Surface& s,
                              " ring vertices");
     return false;
   }
-  bool in_range = true;
-  for (const auto& r : tex.st) {
-    for (const Eigen::Vector2d& p : r) {
-      in_range = in_range && p.allFinite() && p.minCoeff() >= -kStTolerance &&
-                 p.maxCoeff() <= 1 + kStTolerance;
-    }
-  }
-  if (!in_range) {
-    Skip("st_out_of_range", where +
-                                "texture coordinates outside [0, 1] (wrapping "
-                                "textures are not cropped)");
+  // The rule shared with the texture_coords.json reader (texture_mapping.h).
+  double outside = 0.0;
+  for (const auto& r : tex.st) outside = std::max(outside, StOutsideUnitSquare(r));
+  if (outside > kStSlack) {
+    Skip("st_out_of_range", where + "texture coordinates outside [0, 1] by up to " +
+                                Short(outside) + " (wrapping textures are not cropped)");
     return false;
+  }
+  if (outside > kStRounding) {
+    Warn(where + "texture coordinates outside [0, 1] by up to " + Short(outside) +
+         "; kept (the crop is clamped to the texture)");
   }
   return true;
 }
@@ -255,7 +271,7 @@ bool FacadeExtractor::DescribeGeometry(const std::string& where, const Surface& 
   for (size_t r = 1; r < s.rings.size(); ++r) f->area -= RingArea(ClosedRing(s.rings[r]));
   f->normal = RingNormal(f->face.xyz);
   if (!(f->area > kMinArea) || f->normal.norm() == 0) {
-    Skip("zero_area", where + "zero-area ring (" + std::to_string(f->area) + " m^2)");
+    Skip("zero_area", where + "zero-area ring (" + Short(f->area) + " m^2)");
     return false;
   }
   *st_area = std::abs(SignedArea2dAboutOrigin(f->face.st));
@@ -270,7 +286,7 @@ bool FacadeExtractor::DescribeGeometry(const std::string& where, const Surface& 
   }
   f->planarity = MaxPlaneDeviation(f->face.xyz, f->normal);
   if (f->planarity > kPlanarityWarn) {
-    Warn(where + "non-planar ring (" + std::to_string(f->planarity) + " m off its plane)");
+    Warn(where + "non-planar ring (" + Short(f->planarity) + " m off its plane)");
   }
   if (RingSelfIntersects(f->face.xyz, f->normal)) Warn(where + "self-intersecting ring");
   if (f->area < options_.min_area) {
@@ -380,29 +396,33 @@ void FacadeExtractor::Keep(const Surface& s, const SurfaceTexture& tex, const cv
   used_names_.insert(name);
   f.name = name;
   f.face.name = name;
-  if (options_.write_images) WriteImageRGB(JoinPath(options_.out_dir, name), crop.clone());
+  if (staging_ != nullptr) WriteImageRGB(staging_->Path(name), crop.clone());
   coords_[name] = f.face;
   report_.facades.push_back(std::move(f));
   ++report_.kept;
 }
 
 void FacadeExtractor::WriteIndex() const {
-  if (!options_.write_images) return;
-  WriteFileAtomic(JoinPath(options_.out_dir, "texture_coords.json"), FormatTextureCoords(coords_));
+  if (staging_ == nullptr) return;
+  WriteFileAtomic(staging_->Path("texture_coords.json"), FormatTextureCoords(coords_));
   nlohmann::json arr = nlohmann::json::array();
   for (const ExtractedFacade& f : report_.facades) arr.push_back(FacadeJson(f));
-  WriteFileAtomic(JoinPath(options_.out_dir, "facades.json"), arr.dump(1) + "\n");
+  WriteFileAtomic(staging_->Path("facades.json"), arr.dump(1) + "\n");
 }
 
 }  // namespace
 
 ExtractReport ExtractFacades(const std::vector<CityModel>& models, const ExtractOptions& options) {
   const auto t0 = std::chrono::steady_clock::now();
-  FacadeExtractor extractor(options);
+  std::unique_ptr<StagingDir> staging;
+  if (options.write_images) staging = std::make_unique<StagingDir>(options.out_dir);
+  FacadeExtractor extractor(options, staging.get());
   for (const CityModel& model : models) {
     for (const Surface& s : model.surfaces) extractor.AddSurface(model, s);
   }
   extractor.WriteIndex();
+  // The index files last: until they are in place, readers see the old set.
+  if (staging) staging->Commit({"facades.json", "texture_coords.json"});
   ExtractReport report = std::move(extractor.report());
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return report;
@@ -425,7 +445,6 @@ ExtractReport RunCitygmlExtract(const ExtractOptions& options) {
     ThrowError("citygml extract: unknown target CRS '" + options.target_crs + "'");
   }
   if (options.models.empty()) ThrowError("citygml extract: no model files given");
-  if (options.write_images) CreateDirectories(options.out_dir);
   std::vector<CityModel> models;
   std::vector<std::string> errors, warnings;
   for (const std::string& path : options.models) {
@@ -435,11 +454,16 @@ ExtractReport RunCitygmlExtract(const ExtractOptions& options) {
       warnings.insert(warnings.end(), m.warnings.begin(), m.warnings.end());
       models.push_back(std::move(m));
     } catch (const Error& e) {
+      // An error, not a warning: the report prints it and the run fails.
       errors.push_back(e.what());
-      LogWarning(e.what());
     }
   }
-  ExtractReport report = ExtractFacades(models, options);
+  // All or nothing: with a failed file the others are still checked and
+  // reported, but the output folder is left as it was.
+  ExtractOptions run = options;
+  if (!errors.empty()) run.write_images = false;
+  ExtractReport report = ExtractFacades(models, run);
+  report.output_unchanged = options.write_images && !errors.empty();
   report.models_read = static_cast<int>(models.size());
   report.errors = errors;
   report.warnings.insert(report.warnings.begin(), warnings.begin(), warnings.end());
@@ -478,6 +502,7 @@ std::string ExtractReport::Format() const {
     o << buf;
   }
   for (const std::string& e : errors) o << "error: " << e << "\n";
+  if (output_unchanged) o << "nothing written: the output folder is left unchanged\n";
   // The warnings themselves went to the log as they arose.
   if (!warnings.empty()) o << warnings.size() << " warning(s), see above\n";
   char buf[64];

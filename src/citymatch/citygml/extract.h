@@ -1,8 +1,8 @@
 #pragma once
 
 #include <Eigen/Core>
-#include <opencv2/core.hpp>
 #include <map>
+#include <opencv2/core.hpp>
 #include <string>
 #include <vector>
 
@@ -26,6 +26,11 @@ struct ExtractOptions {
   std::string target_crs;         // e.g. "EPSG:6677"; empty: keep the model's CRS
   double height_offset = 0.0;     // m, added to every height
   bool write_images = true;       // off: report only (tests, dry runs)
+  // Texture paths are confined to the model file's folder (after resolving
+  // "..", absolute paths and symlinks): a surface whose texture lies
+  // outside is skipped ("outside_texture") with a warning, since a model
+  // from elsewhere could otherwise copy any readable image into the output.
+  bool allow_outside_textures = false;
 };
 
 struct ExtractedFacade {
@@ -53,16 +58,17 @@ struct ExtractedFacade {
 
 struct ExtractReport {
   int models_read = 0;
-  int surfaces = 0;           // polygons read
-  int textured = 0;           // (surface, theme) candidates with a texture
+  int surfaces = 0;  // polygons read
+  int textured = 0;  // (surface, theme) candidates with a texture
   int kept = 0;
   std::map<std::string, int> surfaces_by_type;
   std::map<std::string, int> skipped;  // reason -> count
-  std::vector<std::string> errors;     // whole files that failed
+  std::vector<std::string> errors;     // whole files that failed (then nothing is written)
   std::vector<std::string> warnings;   // per object, naming file and id
   std::vector<ExtractedFacade> facades;
   double seconds = 0.0;
-  std::string Format() const;  // printable summary
+  bool output_unchanged = false;  // a file failed, so nothing was written
+  std::string Format() const;     // printable summary
   bool ok() const { return errors.empty(); }
 };
 
@@ -77,11 +83,15 @@ struct ExtractReport {
 double BlankFraction(const cv::Mat& rgb, const cv::Mat& mask);
 
 // Extracts from models already read (and transformed). Writes into
-// options.out_dir unless write_images is off.
+// options.out_dir unless write_images is off, all or nothing: the files are
+// written to a staging folder beside it and moved in only when every one
+// was written, so a failure (an Error thrown) leaves the folder unchanged.
 ExtractReport ExtractFacades(const std::vector<CityModel>& models, const ExtractOptions& options);
 
 // Reads every options.models file (a failing file becomes a report error,
 // the others go on), transforms to options.target_crs, extracts, writes.
+// When a file failed nothing is written (the report still lists what the
+// others would give), so a failed run never replaces a previous output.
 // Throws Error only for unusable options (no output folder, bad --surfaces,
 // unknown target CRS).
 ExtractReport RunCitygmlExtract(const ExtractOptions& options);

@@ -44,6 +44,15 @@ void CheckWorldBasis(const Eigen::Matrix<double, 3, 2>& basis, const std::string
 
 }  // namespace
 
+double StOutsideUnitSquare(const std::vector<Eigen::Vector2d>& st) {
+  double out = 0.0;
+  for (const Eigen::Vector2d& p : st) {
+    if (!p.allFinite()) return std::numeric_limits<double>::infinity();
+    out = std::max({out, -p.minCoeff(), p.maxCoeff() - 1.0});
+  }
+  return out;
+}
+
 Eigen::Vector2d StFromPixel(const Eigen::Vector2d& pixel, int width, int height) {
   const double u = pixel.x() + 0.5;
   const double v = pixel.y() + 0.5;

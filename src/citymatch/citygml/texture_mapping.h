@@ -15,6 +15,21 @@ struct TexturedFace {
   std::vector<Eigen::Vector3d> xyz;
 };
 
+// Texture coordinates outside [0, 1]. Within kStRounding (libcitygml keeps
+// st as float) they count as inside. Up to kStSlack outside, readers of
+// texture_coords.json and `citygml extract` alike keep the face with a
+// warning (the TUM seed has s = -0.00085: the crop and the mapping are
+// still well defined). Beyond that the texture wraps (repeats): extract
+// skips the surface (a repeat cannot be cropped), and a reader keeps the
+// entry with a warning (its mapping is defined; a texture pixel then maps
+// to one repeat only). Non-finite st are an error in a reader and a
+// skipped surface in extract.
+constexpr double kStRounding = 1e-6;
+constexpr double kStSlack = 0.01;
+// The largest distance of any st of the list outside [0, 1] (0 inside;
+// infinity for a non-finite value).
+double StOutsideUnitSquare(const std::vector<Eigen::Vector2d>& st);
+
 // Texture-coordinate convention (DESIGN.md): u = x + 0.5, v = y + 0.5,
 // s = u / W, t = 1 - v / H for a pixel (x, y) of a W x H texture.
 Eigen::Vector2d StFromPixel(const Eigen::Vector2d& pixel, int width, int height);
