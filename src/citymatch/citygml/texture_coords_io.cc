@@ -5,9 +5,11 @@
 #include <cmath>
 #include <cstdio>
 
+#include "citymatch/citygml/json_input.h"
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
 #include "citymatch/core/format.h"
+#include "citymatch/core/log.h"
 #include "citymatch/geometry/polygon.h"
 
 namespace citymatch {
@@ -20,28 +22,6 @@ std::string FormatShort(double v, const char* fmt) {
   char buf[64];
   std::snprintf(buf, sizeof(buf), fmt, v);
   return buf;
-}
-
-// 1-based line of the first `"key"` followed by a colon in the raw JSON
-// text; 0 when not found. nlohmann keeps no positions, and naming the line
-// is what lets a user find the entry in a 37-entry file.
-int LineOfKey(const std::string& text, const std::string& key) {
-  const std::string quoted = "\"" + key + "\"";
-  size_t pos = 0;
-  while ((pos = text.find(quoted, pos)) != std::string::npos) {
-    size_t after = pos + quoted.size();
-    while (after < text.size() && std::isspace(static_cast<unsigned char>(text[after]))) ++after;
-    if (after < text.size() && text[after] == ':') {
-      return 1 + static_cast<int>(std::count(text.begin(), text.begin() + pos, '\n'));
-    }
-    pos += quoted.size();
-  }
-  return 0;
-}
-
-int LineOfByte(const std::string& text, size_t byte) {
-  byte = std::min(byte, text.size());
-  return 1 + static_cast<int>(std::count(text.begin(), text.begin() + byte, '\n'));
 }
 
 std::vector<double> ParseNumberList(const std::string& file, int line, const std::string& entry,
@@ -140,17 +120,24 @@ void CheckRing(const std::string& json_file, int line, const TexturedFace& face)
   }
 }
 
+// The rule of texture_mapping.h, as extract applies it: st outside [0, 1]
+// is a warning here (the entry is kept), non-finite st an error (above).
+void WarnStOutsideUnitSquare(const std::string& json_file, int line, const TexturedFace& face) {
+  const double outside = StOutsideUnitSquare(face.st);
+  if (!(outside > kStRounding)) return;
+  LogWarning(FormatLocation(
+      json_file, line,
+      "entry '" + face.name + "': texture coordinates outside [0, 1] by up to " +
+          FormatShort(outside, "%.6g") +
+          (outside > kStSlack ? " (a wrapping texture: each pixel maps to one repeat only)"
+                              : "; kept")));
+}
+
 }  // namespace
 
 std::map<std::string, TexturedFace> ReadTextureCoords(const std::string& json_file) {
   const std::string text = ReadFile(json_file);
-  nlohmann::json root;
-  try {
-    root = nlohmann::json::parse(text);
-  } catch (const nlohmann::json::parse_error& e) {
-    ThrowInputError(json_file, LineOfByte(text, e.byte > 0 ? e.byte - 1 : 0),
-                    "malformed JSON (byte " + std::to_string(e.byte) + "): " + e.what());
-  }
+  const nlohmann::json root = ParseJsonInput(json_file, text);
   if (!root.is_object()) {
     ThrowInputError(json_file, 1,
                     "expected a JSON object keyed by texture file name, found " +
@@ -158,9 +145,10 @@ std::map<std::string, TexturedFace> ReadTextureCoords(const std::string& json_fi
   }
   std::map<std::string, TexturedFace> faces;
   for (auto it = root.begin(); it != root.end(); ++it) {
-    const int line = LineOfKey(text, it.key());
+    const int line = LineOfJsonKey(text, it.key());
     TexturedFace face = ParseEntry(json_file, line, it.key(), it.value());
     CheckRing(json_file, line, face);
+    WarnStOutsideUnitSquare(json_file, line, face);
     faces.emplace(it.key(), std::move(face));
   }
   return faces;
@@ -182,11 +170,7 @@ std::string FormatTextureCoords(const std::map<std::string, TexturedFace>& faces
 }
 
 nlohmann::json ReadRawTextureCoords(const std::string& json_file) {
-  try {
-    return nlohmann::json::parse(ReadFile(json_file));
-  } catch (const nlohmann::json::exception& e) {
-    ThrowError(json_file + ": malformed JSON: " + e.what());
-  }
+  return ParseJsonInput(json_file, ReadFile(json_file));
 }
 
 }  // namespace citymatch
