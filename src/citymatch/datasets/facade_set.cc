@@ -5,9 +5,11 @@
 #include <cmath>
 #include <filesystem>
 
+#include "citymatch/citygml/json_input.h"
 #include "citymatch/citygml/texture_coords_io.h"
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
+#include "citymatch/core/log.h"
 #include "citymatch/geometry/pose_io.h"
 #include "citymatch/image/image.h"
 
@@ -72,11 +74,7 @@ FacadeSet LoadFacadeSet(const std::string& dir, bool require_images) {
   }
   const std::string extra = JoinPath(dir, "facades.json");
   if (FileExists(extra)) {
-    try {
-      set.extra = nlohmann::json::parse(ReadFile(extra));
-    } catch (const nlohmann::json::exception& e) {
-      ThrowError(extra + ": malformed JSON: " + e.what());
-    }
+    set.extra = ParseJsonInput(extra, ReadFile(extra));
     if (!set.extra.is_object() && !set.extra.is_array()) {
       ThrowError(extra + ": expected a JSON object or array");
     }
@@ -84,19 +82,30 @@ FacadeSet LoadFacadeSet(const std::string& dir, bool require_images) {
   return set;
 }
 
-RenderModel LoadRenderModel(const FacadeSet& set, const std::vector<std::string>& only) {
+RenderModel LoadRenderModel(const FacadeSet& set, const std::vector<std::string>& only,
+                            std::vector<std::string>* skipped) {
   for (const std::string& name : only) {
     if (!set.faces.count(name)) ThrowError(set.root + ": no facade '" + name + "' to render");
   }
+  const std::string coords = JoinPath(set.root, "texture_coords.json");
   RenderModel model;
   for (const auto& [name, face] : set.faces) {
     if (!only.empty() && std::find(only.begin(), only.end(), name) == only.end()) continue;
+    std::string problem;
     cv::Mat texture;
-    if (set.image_paths.count(name)) texture = LoadImageRGB(set.ImagePath(name));
     try {
+      if (set.image_paths.count(name)) texture = LoadImageRGB(set.ImagePath(name));
       model.AddFace(face, texture);
+      continue;
     } catch (const Error& e) {
-      ThrowError(JoinPath(set.root, "texture_coords.json") + ": " + e.what());
+      problem = e.what();
+    }
+    if (skipped) skipped->push_back(name);
+    try {
+      model.AddFace(face, cv::Mat());
+      LogWarning(coords + ": facade '" + name + "' drawn untextured (an occluder): " + problem);
+    } catch (const Error& e) {
+      LogWarning(coords + ": facade '" + name + "' not rendered: " + e.what());
     }
   }
   return model;

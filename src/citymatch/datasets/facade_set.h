@@ -38,9 +38,14 @@ FacadeSet LoadFacadeSet(const std::string& dir, bool require_images);
 // The facades as a render model: every face of texture_coords.json,
 // textured where its image is below the folder, else an occluder (the seed
 // lists untextured faces too). A non-empty `only` keeps just these faces
-// (by name; Error for a name the folder does not have). Error naming the
-// face for a ring the renderer cannot draw, or an unreadable texture.
-RenderModel LoadRenderModel(const FacadeSet& set, const std::vector<std::string>& only = {});
+// (by name; Error for a name the folder does not have). One bad facade does
+// not stop a run (`citygml extract` keeps such facades with a warning too):
+// a face whose texture cannot be read or mapped (no seed basis) is drawn
+// untextured, as an occluder, and a ring the renderer cannot draw at all is
+// left out; both with a warning naming the file and the face, and listed in
+// *skipped when given.
+RenderModel LoadRenderModel(const FacadeSet& set, const std::vector<std::string>& only = {},
+                            std::vector<std::string>* skipped = nullptr);
 
 // One camera of a cameras file: `image_path K(9) R(9) t(3) width height`,
 // K and R row-major, (R, t) = cam_from_world.

@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <limits>
 #include <map>
+#include <set>
 
 #include "citymatch/core/error.h"
 #include "citymatch/core/hash.h"
@@ -163,6 +164,8 @@ class TumProtocol : public Protocol {
   RobustEstimator estimator_;
   TumDataset dataset_;
   std::map<std::string, TextureMapping> mappings_;
+  std::set<std::string> unmappable_;  // facades skipped for want of a mapping
+  int skipped_facade_pairs_ = 0;
   std::vector<double> thresholds_;
   std::string config_;
 };
@@ -188,17 +191,34 @@ TumProtocol::TumProtocol(const TumEvalOptions& options) : options_(options) {
   if (dataset_.pairs.empty()) ThrowError(dataset_.pairs_file + ": no pairs to evaluate");
   thresholds_ = options.ransac_th == -1 ? AbsolutePoseSweepThresholds()
                                         : std::vector<double>{options.ransac_th};
-  // Texture mappings are fixed per face: build (and validate) them up front,
-  // so a bad ring is reported with its pairs line before any work starts.
+  // Texture mappings are fixed per face: build (and validate) them up front.
+  // A facade without one (no seed basis, collinear st) is skipped with a
+  // warning naming it and its first pairs line, and so are its pairs: no
+  // match of theirs has a world point to score, so, like pairs whose camera
+  // image is missing, they are left out of the metrics and counted in the
+  // summary (skipped_facades, skipped_facade_pairs); the run goes on.
+  std::vector<TumPair> mappable;
   for (const TumPair& pair : dataset_.pairs) {
     const TexturedFace& face = dataset_.FaceFor(pair);
-    if (mappings_.count(face.name)) continue;
-    try {
-      mappings_.emplace(face.name, options.mapping == "seed" ? TextureMapping::Seed(face)
-                                                             : TextureMapping::AffineFit(face));
-    } catch (const Error& e) {
-      ThrowInputError(dataset_.pairs_file, pair.line, e.what());
+    if (!mappings_.count(face.name) && !unmappable_.count(face.name)) {
+      try {
+        mappings_.emplace(face.name, options.mapping == "seed" ? TextureMapping::Seed(face)
+                                                               : TextureMapping::AffineFit(face));
+      } catch (const Error& e) {
+        unmappable_.insert(face.name);
+        LogWarning(FormatLocation(dataset_.pairs_file, pair.line,
+                                  "facade skipped with its pairs: " + std::string(e.what())));
+      }
     }
+    if (unmappable_.count(face.name)) {
+      ++skipped_facade_pairs_;
+    } else {
+      mappable.push_back(pair);
+    }
+  }
+  dataset_.pairs = std::move(mappable);
+  if (dataset_.pairs.empty()) {
+    ThrowError(dataset_.pairs_file + ": no pairs to evaluate (no facade has a texture mapping)");
   }
   if (options.reference != "texture" && options.reference != "render") {
     ThrowError("--reference must be 'texture' or 'render', got '" + options.reference + "'");
@@ -464,6 +484,8 @@ ProtocolSummary TumProtocol::Summarize(const std::vector<json>& records) const {
   s["pnp_iterations"] = options_.pnp_iterations;
   s["pairs_file"] = dataset_.pairs_file;
   s["skipped_missing_images"] = dataset_.skipped_lines.size();
+  s["skipped_facades"] = unmappable_.size();
+  s["skipped_facade_pairs"] = skipped_facade_pairs_;
   s["reference"] = options_.reference;
   if (render_) {
     s["prior_noise_m"] = options_.prior_noise_m;

@@ -7,6 +7,8 @@
 
 #include "citymatch/cache/feature_cache.h"
 #include "citymatch/core/error.h"
+#include "citymatch/core/file_util.h"
+#include "citymatch/core/log.h"
 #include "citymatch/core/timer.h"
 #include "citymatch/geometry/polygon.h"
 #include "citymatch/image/image.h"
@@ -17,8 +19,11 @@ namespace citymatch {
 namespace localize_internal {
 namespace {
 
-// The facades a localization matches against: those with a texture, and,
-// with a prior, near it and facing it.
+// The facades a localization matches against: those with a texture and a
+// texture mapping, and, with a prior, near it and facing it. A facade
+// without a mapping (no seed basis) is skipped with a warning naming it:
+// its matches would have no world points, and one such facade must not
+// stop the run.
 struct Candidates {
   std::vector<std::string> names;
   std::vector<Eigen::Vector3d> normals, points;  // one ring point each
@@ -28,6 +33,13 @@ Candidates SelectCandidates(const FacadeSet& facades, const LocalizeOptions& opt
   Candidates c;
   for (const auto& [name, face] : facades.faces) {
     if (!facades.image_paths.count(name)) continue;
+    try {
+      TextureMapping::Seed(face);
+    } catch (const Error& e) {
+      LogWarning(JoinPath(facades.root, "texture_coords.json") + ": facade '" + name +
+                 "' skipped (no texture mapping): " + e.what());
+      continue;
+    }
     const std::vector<Eigen::Vector3d> ring = OpenRing(face.xyz);
     const Eigen::Vector3d normal = RingNormal(ring);
     if (options.has_prior) {
