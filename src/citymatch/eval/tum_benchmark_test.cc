@@ -305,6 +305,44 @@ TEST(TumEvalRender, PerturbedPriorsAreExactRecordedAndLocalize) {
   EXPECT_FALSE(t.pairs[0].contains("prior"));
 }
 
+// A facade whose texture mapping has no seed basis: its pairs are skipped
+// and counted, the others are evaluated.
+TEST(TumEvalEndToEnd, UnmappableFacadeIsSkippedAndCounted) {
+  const fs::path dir =
+      fs::temp_directory_path() / ("citymatch_tum_unmappable_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::copy(ProceduralData(), dir, fs::copy_options::recursive);
+  const std::vector<std::string> lines = SplitLines(ReadFile((dir / "pairs.txt").string()));
+  ASSERT_FALSE(lines.empty());
+  const std::string facade = fs::path(SplitWhitespace(lines[0])[0]).filename().string();
+  int on_facade = 0, total = 0;
+  for (const std::string& l : lines) {
+    if (SplitWhitespace(l).empty()) continue;
+    ++total;
+    on_facade += fs::path(SplitWhitespace(l)[0]).filename().string() == facade;
+  }
+  json coords = json::parse(ReadFile((dir / "texture_coords.json").string()));
+  ASSERT_TRUE(coords.contains(facade));
+  // st directions all within 60 degrees of the first (not collinear).
+  const std::vector<std::string> xyz = SplitWhitespace(coords[facade]["xyz"].get<std::string>());
+  ASSERT_GE(xyz.size(), 12u);
+  std::string four;
+  for (size_t i = 0; i < 12; ++i) four += (i ? " " : "") + xyz[i];
+  coords[facade] = {{"st", "0 0 1 0 1 0.2 0.5 0.2"}, {"xyz", four}};
+  WriteFileAtomic((dir / "texture_coords.json").string(), coords.dump(1));
+  TumEvalOptions o;
+  o.data_dir = dir.string();
+  o.method = "oracle";
+  o.progress = false;
+  const EvalResult r = RunTumEval(o);
+  EXPECT_EQ(r.summary["skipped_facades"], 1);
+  EXPECT_EQ(r.summary["skipped_facade_pairs"], on_facade);
+  EXPECT_EQ(r.summary["num_pairs"], total - on_facade);
+  for (const json& p : r.pairs)
+    EXPECT_EQ(p["facade"].get<std::string>().find(facade), std::string::npos);
+  fs::remove_all(dir);
+}
+
 TEST(TumEvalRender, BadRenderOptionsAreErrors) {
   TumEvalOptions o;
   o.data_dir = ProceduralData();
