@@ -3,14 +3,16 @@
 #include <sys/wait.h>
 
 #include <array>
+#include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <vector>
 
-#include "citymatch/core/test_paths.h"
 #include "citymatch/core/file_util.h"
+#include "citymatch/core/test_paths.h"
 #include "citymatch/image/image.h"
 
 namespace citymatch {
@@ -123,6 +125,45 @@ TEST(Cli, MalformedTextureCoordsNamesFile) {
       RunCitymatch("eval tum --data " + dir + " --method oracle --out " + dir + "/out");
   EXPECT_NE(r.exit_code, 0);
   EXPECT_NE(r.output.find("texture_coords.json"), std::string::npos) << r.output;
+}
+
+TEST(Cli, CitygmlExtractBadModelsExitOneNamingTheFile) {
+  const std::string dir = TempDir("citygml_bad");
+  auto write = [&](const std::string& name, const std::string& text) {
+    std::ofstream(dir + "/" + name) << text;
+    return dir + "/" + name;
+  };
+  // Billion laughs: 10 levels of 10 references, 10^10 x 10 bytes expanded.
+  std::string bomb = "<?xml version=\"1.0\"?>\n<!DOCTYPE m [\n<!ENTITY e0 \"aaaaaaaaaa\">\n";
+  for (int i = 1; i <= 10; ++i) {
+    bomb += "<!ENTITY e" + std::to_string(i) + " \"";
+    for (int k = 0; k < 10; ++k) bomb += "&e" + std::to_string(i - 1) + ";";
+    bomb += "\">\n";
+  }
+  bomb += "]>\n<m>&e10;</m>\n";
+  const std::string overflow =
+      write("big.city.json",
+            "{\"type\": \"CityJSON\", \"version\": \"2.0\", \"CityObjects\": {},\n"
+            "\"transform\": {\"scale\": [1, 1, 1], \"translate\": [0, 0, 0]},\n"
+            "\"vertices\": [[1e999, 0, 0]]}\n");
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {write("bomb.gml", bomb), ":3: the DOCTYPE declares entities"},
+      {overflow, ":3: number 1e999 is out of the range of a double"},
+      {write("bad.gml", "<?xml version=\"1.0\"?>\n<m>\n<a>\n</b>\n</m>\n"),
+       ":4: malformed XML: end tag </b>"},
+  };
+  for (const auto& [model, expect] : cases) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const RunResult r = RunCitymatch("citygml extract " + model + " --out " + dir + "/out");
+    EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(),
+              30.0);  // a hang, not start-up time
+    EXPECT_EQ(r.exit_code, 1) << r.output;
+    EXPECT_NE(r.output.find("error: " + model + expect), std::string::npos) << r.output;
+    EXPECT_EQ(r.output.find("warning: " + model), std::string::npos) << r.output;
+    EXPECT_FALSE(fs::exists(dir + "/out/texture_coords.json"));
+  }
+  EXPECT_NE(RunCitymatch("citygml extract --help").output.find("--allow-outside-textures"),
+            std::string::npos);
 }
 
 TEST(Cli, SynthNeedsExactlyOneSource) {

@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <filesystem>
+#include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 #include <random>
 #include <set>
@@ -178,6 +180,37 @@ TEST_F(LocalizeProcedural, RenderReferenceFromAThreeMetreThreeDegreePrior) {
 
 // A camera turned by 90 degrees about its axis: a method that is not
 // rotation invariant needs --rotations 4, which finds the turn.
+// One facade without a texture mapping (no seed basis) is left out of the
+// candidates with a warning; the image is still localized.
+TEST_F(LocalizeProcedural, UnmappableFacadeIsSkipped) {
+  const std::string dir = FreshTempDir("localize", "unmappable");
+  std::filesystem::copy(*dir_, dir, std::filesystem::copy_options::recursive);
+  const std::string coords_file = JoinPath(dir, "texture_coords.json");
+  nlohmann::json coords = nlohmann::json::parse(ReadFile(coords_file));
+  const TumPair& cam = cameras_->front();
+  const std::string facade = BaseName(cam.facade_path);
+  ASSERT_TRUE(coords.contains(facade));
+  const auto xyz = SplitWhitespace(coords[facade]["xyz"].get<std::string>());
+  ASSERT_GE(xyz.size(), 12u);
+  std::string four;
+  for (size_t i = 0; i < 12; ++i) four += (i ? " " : "") + xyz[i];
+  coords[facade] = {{"st", "0 0 1 0 1 0.2 0.5 0.2"}, {"xyz", four}};
+  WriteFileAtomic(coords_file, coords.dump(1));
+  LocalizeOptions o;
+  o.facades_dir = dir;
+  o.image_path = JoinPath(dir, cam.image_path);
+  o.camera_file = JoinPath(dir, "camera.json");
+  o.method = "oracle";
+  o.ground_truth = &cam.cam_from_world;
+  testing::internal::CaptureStderr();
+  const LocalizeResult res = Localize(o);
+  const std::string log = testing::internal::GetCapturedStderr();
+  EXPECT_NE(log.find("facade '" + facade + "' skipped (no texture mapping)"), std::string::npos)
+      << log;
+  EXPECT_EQ(res.num_candidates, static_cast<int>(coords.size()) - 1);
+  EXPECT_TRUE(res.success) << res.reason;
+}
+
 TEST_F(LocalizeProcedural, RotationsFindATurnedCamera) {
   SetWeightsDir(std::string(CITYMATCH_SHARED_DIR) + "/weights");
   const TumPair& cam = (*cameras_)[1];
