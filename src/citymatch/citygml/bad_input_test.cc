@@ -160,6 +160,10 @@ TEST(CityModelXml, MalformedXmlIsAnErrorWithItsLine) {
        ":4: malformed XML: undefined entity &nbsp;"},
       {"<?xml version=\"1.0\"?>\n<core:CityModel xmlns:core=\"x\"/>\n<second/>\n",
        ":3: malformed XML: element <second> after the root element"},
+      {"<?xml version=\"1.0\"?>\n<m>\n<a x=1/>\n</m>\n",
+       ":3: malformed XML: attribute value in <a> is not quoted"},
+      {"<?xml version=\"1.0\"?>\n<m>\n\n<a>\x01</a>\n</m>\n",
+       ":4: malformed XML: invalid character U+0001"},
   };
   for (size_t i = 0; i < cases.size(); ++i) {
     const std::string path = dir.Write("bad" + std::to_string(i) + ".gml", cases[i].text);

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cstdio>
 #include <regex>
 #include <utility>
 #include <vector>
@@ -228,6 +229,13 @@ class XmlScanner {
         i_ = end + 1;
       } else if (c == '<') {
         return Fail(i_, "unterminated start tag <" + name + ">");
+      } else if (c == '=') {
+        size_t v = i_ + 1;
+        while (v < text_.size() && IsSpace(text_[v])) ++v;
+        if (v >= text_.size() || (text_[v] != '"' && text_[v] != '\'')) {
+          return Fail(i_, "attribute value in <" + name + "> is not quoted");
+        }
+        i_ = v;
       } else {
         ++i_;
       }
@@ -253,6 +261,13 @@ class XmlScanner {
 
   void Step() {
     const char c = text_[i_];
+    if (static_cast<unsigned char>(c) < 0x20 && !IsSpace(c)) {
+      char code[8];
+      std::snprintf(code, sizeof(code), "U+%04X", static_cast<unsigned>(c));
+      return Fail(i_, std::string("invalid character ") + code +
+                          " (control characters are not "
+                          "allowed in XML)");
+    }
     if (c == '<') {
       if (StartsWith(text_, i_, "<!--")) return SkipPast("-->", "unterminated comment");
       if (StartsWith(text_, i_, "<![CDATA[")) {
