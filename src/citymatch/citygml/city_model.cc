@@ -94,6 +94,7 @@ CityModel ReadCityModel(const std::string& path) {
   if (ends_with(".json") || ends_with(".cityjson") || ends_with(".JSON")) return ReadCityJson(path);
   if (ends_with(".gml") || ends_with(".xml") || ends_with(".GML")) return ReadCityGml(path);
   if (!FileExists(path)) ThrowError(path + ": city model file not found");
+  CheckModelFileSize(path, kMaxCityGmlBytes);
   const std::string text = ReadFile(path);
   for (char c : text) {
     if (std::isspace(static_cast<unsigned char>(c))) continue;
