@@ -33,6 +33,9 @@ int RunCli(int argc, char** argv) {
   app.add_option("--weights-dir", weights_dir,
                  "folder searched first for weight files (then $CITYMATCH_WEIGHTS, "
                  "~/.cache/citymatch/weights)");
+  bool allow_unverified = false;
+  app.add_flag("--allow-unverified-weights", allow_unverified,
+               "use weight files that fail their known SHA-256 (summaries list them)");
   int threads = 0;
   app.add_option("--threads", threads,
                  "LibTorch intra-op threads (default: all cores, or $CITYMATCH_TORCH_THREADS)");
@@ -53,6 +56,7 @@ int RunCli(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
   if (quiet) SetLogLevel(LogLevel::kWarning);
   if (!weights_dir.empty()) SetWeightsDir(weights_dir);
+  SetAllowUnverifiedWeights(allow_unverified);
   if (threads < 0) ThrowError("--threads: expected a positive count");
   SetTorchThreads(threads);
   for (const Command& c : commands) {

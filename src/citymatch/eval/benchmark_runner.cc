@@ -4,6 +4,7 @@
 #include "citymatch/core/file_util.h"
 #include "citymatch/eval/metrics.h"
 #include "citymatch/eval/record_util.h"
+#include "citymatch/nn/weights.h"
 
 namespace citymatch {
 namespace {
@@ -16,6 +17,9 @@ void AddCommonFields(const EvalOptions& options, const MethodOptions& method_opt
   s["method"] = options.method;
   s["benchmark"] = BenchmarkName(benchmark);
   AddWeightsProvenance(options.method, method_options.settings, &s);
+  const nlohmann::json unverified =
+      UnverifiedWeightsSummary(MethodWeights(options.method, method_options.settings));
+  if (!unverified.empty()) s["unverified_weights"] = unverified;
   s["resize"] = method_options.resize;
   s["max_keypoints"] = method_options.max_keypoints;
   if (!method_options.settings.empty()) s["settings"] = method_options.settings;

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
@@ -11,9 +12,11 @@
 #include <fstream>
 #include <map>
 #include <mutex>
+#include <set>
 #include <sstream>
 
 #include "citymatch/core/error.h"
+#include "citymatch/core/log.h"
 
 namespace citymatch {
 namespace {
@@ -316,6 +319,38 @@ std::string FindFile(const WeightInfo& info) {
   return "";
 }
 
+// The checksums a file of this name is known to have. None where the name is
+// the official one and the official checksum is unknown: a file that matches
+// no stand-in may then be the genuine release.
+std::vector<std::string> KnownChecksumsOf(const WeightInfo& info, const std::string& file_name) {
+  if (file_name == info.file && info.sha256.empty()) return {};
+  std::vector<std::string> out;
+  if (file_name == info.file) out.push_back(info.sha256);
+  for (const auto& r : info.reconstructions) {
+    if (r.file == file_name) out.push_back(r.sha256);
+  }
+  return out;
+}
+
+std::atomic<bool> g_allow_unverified{false};
+
+// One warning per file and checksum, however often a run resolves it.
+void WarnOnce(const std::string& key, const std::string& message) {
+  static std::mutex mutex;
+  static std::set<std::string> warned;
+  {
+    std::lock_guard<std::mutex> lock(mutex);
+    if (!warned.insert(key).second) return;
+  }
+  LogWarning(message);
+}
+
+std::string ExpectedList(const std::vector<std::string>& expected) {
+  std::string out;
+  for (const std::string& e : expected) out += (out.empty() ? "" : " or ") + e;
+  return out;
+}
+
 std::string ShellQuote(const std::string& s) {
   std::string out = "'";
   for (char c : s) {
@@ -357,10 +392,34 @@ std::vector<std::string> WeightSearchDirs() {
   return dirs;
 }
 
+void SetAllowUnverifiedWeights(bool allow) { g_allow_unverified = allow; }
+bool AllowUnverifiedWeights() { return g_allow_unverified; }
+
 std::string ResolveWeights(const std::string& name) {
   const WeightInfo& info = GetWeightInfo(name);
   const std::string found = FindFile(info);
-  if (!found.empty()) return found;
+  if (!found.empty()) {
+    const WeightStatus st = CheckWeights(name);
+    if (st.state == "mismatch") {
+      const std::string what = found + ": weights for " + name + " fail their checksum: sha256 " +
+                               st.sha256 + ", expected " + ExpectedList(st.expected);
+      if (!AllowUnverifiedWeights()) {
+        ThrowError(what +
+                   " (a damaged or different file; fetch it again with `citymatch weights "
+                   "fetch " +
+                   name + "`, or pass --allow-unverified-weights to use it anyway)");
+      }
+      WarnOnce(found + "|" + st.sha256,
+               what + "; used anyway (--allow-unverified-weights), summaries say so");
+    } else if (st.state == "unverified") {
+      WarnOnce(found + "|" + st.sha256, found + ": weights for " + name +
+                                            " cannot be verified (not a known stand-in, and no "
+                                            "official checksum is recorded for " +
+                                            fs::path(found).filename().string() + "; sha256 " +
+                                            st.sha256 + ")");
+    }
+    return found;
+  }
   std::string files = info.file;
   for (size_t k = 1; k < FileNames(info).size(); ++k) {
     files += " (or the known reconstruction " + FileNames(info)[k] + ")";
@@ -404,6 +463,7 @@ WeightStatus CheckWeights(const std::string& name) {
     return st;
   }
   st.sha256 = CachedSha256(st.path);
+  st.expected = KnownChecksumsOf(info, fs::path(st.path).filename().string());
   if (!info.sha256.empty() && st.sha256 == info.sha256) {
     st.state = "ok";
     st.fidelity = "official";
@@ -417,7 +477,7 @@ WeightStatus CheckWeights(const std::string& name) {
       return st;
     }
   }
-  if (info.sha256.empty()) {
+  if (st.expected.empty()) {
     st.state = "unverified";
     st.fidelity = "unverified (no official checksum recorded)";
   } else {
@@ -452,9 +512,7 @@ int WeightsVerify(std::string* report) {
     if (!st.path.empty()) out << " " << st.path << " sha256 " << st.sha256;
     if (st.state == "mismatch") {
       ++failures;
-      out << " (expected " << info.sha256;
-      for (const auto& r : info.reconstructions) out << " or " << r.sha256 << " for " << r.file;
-      out << ")";
+      out << " (expected " << ExpectedList(st.expected) << ")";
     }
     out << "\n";
   }
@@ -494,6 +552,20 @@ void WeightsFetch(const std::string& name) {
     fs::remove(tmp, ec);
     ThrowError("weights fetch " + name + ": cannot move the download to " + target.string());
   }
+}
+
+nlohmann::json UnverifiedWeightsSummary(const std::vector<std::string>& names) {
+  nlohmann::json list = nlohmann::json::array();
+  for (const std::string& name : names) {
+    const WeightStatus st = CheckWeights(name);
+    if (st.state != "mismatch" && st.state != "unverified") continue;
+    list.push_back({{"name", name},
+                    {"file", fs::path(st.path).filename().string()},
+                    {"sha256", st.sha256},
+                    {"state", st.state},
+                    {"expected", st.expected}});
+  }
+  return list;
 }
 
 nlohmann::json WeightsSummaryEntry(const std::string& name) {

@@ -34,8 +34,20 @@ void SetWeightsDir(const std::string& dir);
 std::vector<std::string> WeightSearchDirs();
 
 // Path of the model's weight file; Error naming the file, every folder
-// looked in and the URL when it is absent.
+// looked in and the URL when it is absent, and Error naming the file, the
+// expected and the actual SHA-256 when it fails a known checksum ("mismatch"),
+// unless SetAllowUnverifiedWeights(true) (then a warning). A file whose
+// checksum is unknown ("unverified") is used with a warning.
 std::string ResolveWeights(const std::string& name);
+
+// --allow-unverified-weights: use files that fail their checksum.
+void SetAllowUnverifiedWeights(bool allow);
+bool AllowUnverifiedWeights();
+
+// For summary.json's "unverified_weights": one {"name", "file", "sha256",
+// "state" ("mismatch" or "unverified"), "expected"} per listed model whose
+// file is present but not verified; an empty array when all are verified.
+nlohmann::json UnverifiedWeightsSummary(const std::vector<std::string>& names);
 bool WeightsPresent(const std::string& name);
 
 // Lower-case hex SHA-256 of a file (Error when unreadable).
@@ -53,6 +65,9 @@ struct WeightStatus {
   std::string state;
   bool reconstruction = false;
   std::string fidelity;  // "official", the stand-in's description, ...
+  // The checksums a file of this name is known to have (official and/or
+  // stand-in); empty where the official file's checksum is unknown.
+  std::vector<std::string> expected;
 };
 WeightStatus CheckWeights(const std::string& name);
 

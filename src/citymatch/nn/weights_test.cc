@@ -1,4 +1,3 @@
-#include "citymatch/core/test_paths.h"
 #include "citymatch/nn/weights.h"
 
 #include <gtest/gtest.h>
@@ -7,10 +6,12 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <set>
 #include <string>
 
 #include "citymatch/core/error.h"
+#include "citymatch/core/test_paths.h"
 
 namespace citymatch {
 namespace {
@@ -107,6 +108,9 @@ TEST_F(WeightsEnv, LookupOrder) {
   EXPECT_EQ(dirs[2], Cache().string());
 
   EXPECT_FALSE(WeightsPresent("xfeat"));
+  // The touched files are no real weights: a stand-in's name with other
+  // bytes fails its checksum.
+  SetAllowUnverifiedWeights(true);
   Touch(Cache() / "xfeat.pt");
   EXPECT_EQ(ResolveWeights("xfeat"), (Cache() / "xfeat.pt").string());
   Touch(root_ / "env" / "xfeat.pt");
@@ -120,6 +124,7 @@ TEST_F(WeightsEnv, LookupOrder) {
   EXPECT_EQ(ResolveWeights("superpoint"), (root_ / "env" / "superpoint_v1_approx.pth").string());
   Touch(root_ / "env" / "superpoint_v1.pth");
   EXPECT_EQ(ResolveWeights("superpoint"), (root_ / "env" / "superpoint_v1.pth").string());
+  SetAllowUnverifiedWeights(false);
 }
 
 TEST_F(WeightsEnv, MissingFileMessage) {
@@ -190,6 +195,102 @@ TEST_F(WeightsEnv, CorruptedCopyFailsVerify) {
   // A file without an official checksum is unverified, not a failure.
   Touch(root_ / "flag" / "superglue_indoor.pth");
   EXPECT_EQ(CheckWeights("superglue-indoor").state, "unverified");
+}
+
+// A writable copy of a shared weight file in the --weights-dir folder, with
+// one byte changed when `flip`.
+void CopyShared(const std::string& file, const fs::path& to, bool flip) {
+  const std::string src = SharedWeights() + "/" + file;
+  ASSERT_TRUE(fs::exists(src)) << "shared test data missing: absent: " << src;
+  fs::copy_file(src, to, fs::copy_options::overwrite_existing);
+  fs::permissions(to, fs::perms::owner_write, fs::perm_options::add);
+  if (flip) {
+    std::fstream f(to, std::ios::in | std::ios::out | std::ios::binary);
+    f.seekg(5000);
+    const char c = static_cast<char>(f.get());
+    f.seekp(5000);
+    f.put(static_cast<char>(c ^ 0x20));
+  }
+}
+
+std::string ErrorOf(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST_F(WeightsEnv, ChecksumMismatchIsRefusedUnlessAllowed) {
+  const fs::path copy = root_ / "flag" / "aliked-t16.pth";
+  CopyShared("aliked-t16.pth", copy, /*flip=*/true);
+  const std::string actual = Sha256File(copy.string());
+  const std::string expected = GetWeightInfo("aliked-t16").sha256;
+  ASSERT_NE(actual, expected);
+  const std::string what = ErrorOf([] { ResolveWeights("aliked-t16"); });
+  EXPECT_NE(what.find(copy.string()), std::string::npos) << what;
+  EXPECT_NE(what.find("expected " + expected), std::string::npos) << what;
+  EXPECT_NE(what.find("sha256 " + actual), std::string::npos) << what;
+  EXPECT_NE(what.find("--allow-unverified-weights"), std::string::npos) << what;
+
+  SetAllowUnverifiedWeights(true);
+  EXPECT_EQ(ResolveWeights("aliked-t16"), copy.string());
+  SetAllowUnverifiedWeights(false);
+  const nlohmann::json list = UnverifiedWeightsSummary({"aliked-n16", "aliked-t16"});
+  ASSERT_EQ(list.size(), 1u) << list.dump();
+  EXPECT_EQ(list[0]["name"], "aliked-t16");
+  EXPECT_EQ(list[0]["file"], "aliked-t16.pth");
+  EXPECT_EQ(list[0]["sha256"], actual);
+  EXPECT_EQ(list[0]["state"], "mismatch");
+  EXPECT_EQ(list[0]["expected"], nlohmann::json::array({expected}));
+
+  // The intact file is accepted again (the checksum cache sees the change).
+  CopyShared("aliked-t16.pth", copy, /*flip=*/false);
+  EXPECT_EQ(ResolveWeights("aliked-t16"), copy.string());
+  EXPECT_TRUE(UnverifiedWeightsSummary({"aliked-t16"}).empty());
+}
+
+TEST_F(WeightsEnv, DamagedStandInIsAMismatch) {
+  // superpoint_v1_approx.pth is only ever the known stand-in, so its
+  // checksum is known even though the official file's is not.
+  const fs::path copy = root_ / "flag" / "superpoint_v1_approx.pth";
+  CopyShared("superpoint_v1_approx.pth", copy, /*flip=*/true);
+  EXPECT_EQ(CheckWeights("superpoint").state, "mismatch");
+  const std::string what = ErrorOf([] { ResolveWeights("superpoint"); });
+  EXPECT_NE(what.find(GetWeightInfo("superpoint").reconstructions[0].sha256), std::string::npos)
+      << what;
+  std::string report;
+  EXPECT_NE(WeightsVerify(&report), 0);
+  EXPECT_NE(report.find("superpoint: mismatch"), std::string::npos) << report;
+}
+
+TEST_F(WeightsEnv, UnknownChecksumIsUsedButListed) {
+  // No checksum is known for the official SuperGlue file: it cannot be
+  // refused, but the summary says it was not verified.
+  Touch(root_ / "flag" / "superglue_indoor.pth", "not verified");
+  EXPECT_EQ(ResolveWeights("superglue-indoor"), (root_ / "flag" / "superglue_indoor.pth").string());
+  const nlohmann::json list = UnverifiedWeightsSummary({"superglue-indoor", "superglue-outdoor"});
+  ASSERT_EQ(list.size(), 1u) << list.dump();
+  EXPECT_EQ(list[0]["state"], "unverified");
+  EXPECT_TRUE(list[0]["expected"].empty());
+  // xfeat.pt is both the official name (checksum unknown) and the stand-in's:
+  // a changed copy may be the official release, so it is unverified too.
+  CopyShared("xfeat.pt", root_ / "flag" / "xfeat.pt", /*flip=*/true);
+  EXPECT_EQ(CheckWeights("xfeat").state, "unverified");
+  EXPECT_NO_THROW(ResolveWeights("xfeat"));
+}
+
+TEST_F(WeightsEnv, SharedFilesAreVerified) {
+  SetWeightsDir(SharedWeights());
+  for (const char* name : {"aliked-n16", "aliked-t16", "superpoint", "xfeat", "lighterglue"}) {
+    EXPECT_NO_THROW(ResolveWeights(name)) << name;
+  }
+  EXPECT_TRUE(
+      UnverifiedWeightsSummary({"aliked-n16", "aliked-t16", "superpoint", "xfeat", "lighterglue"})
+          .empty());
+  // Missing files are not "used unverified".
+  EXPECT_TRUE(UnverifiedWeightsSummary({"disk", "loftr-outdoor"}).empty());
 }
 
 TEST_F(WeightsEnv, FetchWithoutNetworkFailsCleanly) {
