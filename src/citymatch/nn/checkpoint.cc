@@ -22,6 +22,12 @@ using pickle::Unpickler;
 using pickle::Value;
 using pickle::ValuePtr;
 
+// Limits on a tensor's shape: torch itself handles no more dimensions than
+// this in many kernels, and 2^40 elements (4 TiB of float32) is far beyond
+// any checkpoint; a stride-0 view may legitimately exceed its storage.
+constexpr size_t kMaxDims = 64;
+constexpr int64_t kMaxNumel = int64_t{1} << 40;
+
 // Storage bytes by key, filled by the format-specific readers.
 using StorageMap = std::unordered_map<std::string, torch::Tensor>;
 
@@ -57,19 +63,40 @@ torch::Tensor Materialize(const std::string& path, const std::string& name, cons
   }
   // The last element reached must lie inside the storage: checked here, not
   // left to as_strided, whose failure would be a crash on damaged files.
+  // Every product and sum is checked, so no value in the file can wrap.
+  if (t.sizes.size() > kMaxDims) {
+    ThrowInputError(path, 0,
+                    "tensor " + name + " has " + std::to_string(t.sizes.size()) +
+                        " dimensions (at most " + std::to_string(kMaxDims) + ")");
+  }
+  if (t.offset < 0) {
+    ThrowInputError(
+        path, 0, "tensor " + name + " has a negative storage offset " + std::to_string(t.offset));
+  }
   int64_t last = t.offset;
+  int64_t numel = 1;
   bool empty = false;
   for (size_t d = 0; d < t.sizes.size(); ++d) {
-    if (t.sizes[d] < 0 || t.strides[d] < 0 || t.sizes[d] > (int64_t{1} << 40) ||
-        t.strides[d] > (int64_t{1} << 40)) {
-      ThrowInputError(path, 0, "tensor " + name + " has a bad size or stride");
+    if (t.sizes[d] < 0 || t.strides[d] < 0) {
+      ThrowInputError(path, 0,
+                      "tensor " + name + " has a negative size or stride in dimension " +
+                          std::to_string(d) + " (" + std::to_string(t.sizes[d]) + ", " +
+                          std::to_string(t.strides[d]) + ")");
     }
-    if (t.sizes[d] == 0)
-      empty = true;
-    else
-      last += (t.sizes[d] - 1) * t.strides[d];
+    if (t.sizes[d] == 0) empty = true;
   }
-  if (t.offset < 0 || (!empty && last >= flat.numel())) {
+  for (size_t d = 0; d < t.sizes.size() && !empty; ++d) {
+    int64_t reach = 0;
+    if (__builtin_mul_overflow(t.sizes[d] - 1, t.strides[d], &reach) ||
+        __builtin_add_overflow(last, reach, &last) ||
+        __builtin_mul_overflow(numel, t.sizes[d], &numel) || numel > kMaxNumel) {
+      ThrowInputError(path, 0,
+                      "tensor " + name + " has sizes or strides too large (dimension " +
+                          std::to_string(d) + ": size " + std::to_string(t.sizes[d]) + ", stride " +
+                          std::to_string(t.strides[d]) + ")");
+    }
+  }
+  if (!empty && last >= flat.numel()) {
     ThrowInputError(path, 0,
                     "tensor " + name + " reaches past its storage (" + std::to_string(last + 1) +
                         " > " + std::to_string(flat.numel()) + " elements)");
@@ -237,8 +264,9 @@ StateDict ReadLegacy(const std::string& path, const std::vector<uint8_t>& buf) {
     const uint64_t elem = c10::elementSize(ref.dtype);
     if (numel > (buf.size() - pos) / elem) {
       ThrowInputError(path, 0,
-                      "truncated: storage " + k->s + " needs " + std::to_string(numel * elem) +
-                          " bytes, " + std::to_string(buf.size() - pos) + " left");
+                      "truncated: storage " + k->s + " needs " + std::to_string(numel) +
+                          " elements of " + std::to_string(elem) + " bytes, " +
+                          std::to_string(buf.size() - pos) + " bytes left");
     }
     if (ref.view_of.empty() && static_cast<uint64_t>(ref.numel) != numel) {
       ThrowInputError(path, 0,

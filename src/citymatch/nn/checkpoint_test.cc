@@ -1,4 +1,3 @@
-#include "citymatch/core/test_paths.h"
 #include "citymatch/nn/checkpoint.h"
 
 #include <gtest/gtest.h>
@@ -15,6 +14,7 @@
 #include <vector>
 
 #include "citymatch/core/error.h"
+#include "citymatch/core/test_paths.h"
 
 namespace citymatch {
 namespace {

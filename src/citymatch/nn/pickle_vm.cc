@@ -29,6 +29,29 @@ bool StorageDtype(std::string name, torch::ScalarType* dtype) {
 
 }  // namespace
 
+Value::~Value() {
+  std::vector<ValuePtr> pending;
+  auto take = [&pending](Value& v) {
+    for (ValuePtr& item : v.items) pending.push_back(std::move(item));
+    for (auto& [key, value] : v.entries) {
+      pending.push_back(std::move(key));
+      pending.push_back(std::move(value));
+    }
+    pending.push_back(std::move(v.type));
+    pending.push_back(std::move(v.storage));
+    v.items.clear();
+    v.entries.clear();
+  };
+  take(*this);
+  while (!pending.empty()) {
+    ValuePtr v = std::move(pending.back());
+    pending.pop_back();
+    // The last owner empties a value before it dies, so its destructor finds
+    // nothing to recurse into. Values never cross threads.
+    if (v && v.use_count() == 1) take(*v);
+  }
+}
+
 ValuePtr Make(Kind kind) {
   auto v = std::make_shared<Value>();
   v->kind = kind;

@@ -42,6 +42,14 @@ struct Value;
 using ValuePtr = std::shared_ptr<Value>;
 
 struct Value {
+  Value() = default;
+  Value(const Value&) = delete;
+  Value& operator=(const Value&) = delete;
+  // Releases nested values iteratively: a pickle of a few bytes per level
+  // can nest a million tuples, which recursive destruction would turn into
+  // a stack overflow.
+  ~Value();
+
   Kind kind = Kind::kNone;
   bool b = false;
   int64_t i = 0;

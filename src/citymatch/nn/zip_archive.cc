@@ -1,5 +1,10 @@
 #include "citymatch/nn/zip_archive.h"
 
+#include <zlib.h>
+
+#include <algorithm>
+#include <cstdio>
+
 #include "citymatch/core/error.h"
 
 namespace citymatch {
@@ -10,6 +15,28 @@ uint64_t ReadLe(const uint8_t* p, int n) {
   for (int k = n - 1; k >= 0; --k) v = (v << 8) | p[k];
   return v;
 }
+
+uint32_t Crc32(const uint8_t* p, size_t n) {
+  uLong crc = crc32(0L, Z_NULL, 0);
+  // zlib takes the length as uInt: feed huge buffers in pieces.
+  while (n > 0) {
+    const size_t take = std::min<size_t>(n, size_t{1} << 30);
+    crc = crc32(crc, p, static_cast<uInt>(take));
+    p += take;
+    n -= take;
+  }
+  return static_cast<uint32_t>(crc);
+}
+
+namespace {
+
+std::string Hex32(uint32_t v) {
+  char s[11];
+  std::snprintf(s, sizeof(s), "0x%08x", v);
+  return s;
+}
+
+}  // namespace
 
 Directory ReadDirectory(const std::string& path, const std::vector<uint8_t>& buf) {
   auto fail = [&](const std::string& what) { ThrowInputError(path, 0, what); };
@@ -46,6 +73,7 @@ Directory ReadDirectory(const std::string& path, const std::vector<uint8_t>& buf
       fail("corrupt zip: bad central directory entry " + std::to_string(e));
     }
     const uint64_t method = ReadLe(&buf[p + 10], 2);
+    const uint32_t crc = static_cast<uint32_t>(ReadLe(&buf[p + 16], 4));
     uint64_t comp_size = ReadLe(&buf[p + 20], 4);
     uint64_t size = ReadLe(&buf[p + 24], 4);
     const size_t name_len = ReadLe(&buf[p + 28], 2);
@@ -80,8 +108,19 @@ Directory ReadDirectory(const std::string& path, const std::vector<uint8_t>& buf
       fail("corrupt zip: bad local header of " + name);
     }
     const uint64_t data = local + 30 + ReadLe(&buf[local + 26], 2) + ReadLe(&buf[local + 28], 2);
+    if (comp_size != size) {
+      fail("corrupt zip: stored entry " + name + " has a compressed size of " +
+           std::to_string(comp_size) + " bytes and a size of " + std::to_string(size));
+    }
     if (data > n || size > n - data) fail("truncated zip: entry " + name + " cut off");
-    entries[name] = {data, size};
+    // Damage inside a tensor's bytes would otherwise go unnoticed: every
+    // other check only covers the structure.
+    const uint32_t actual = Crc32(&buf[data], size);
+    if (actual != crc) {
+      fail("corrupt zip: entry " + name + " fails its CRC-32 (recorded " + Hex32(crc) +
+           ", computed " + Hex32(actual) + ")");
+    }
+    entries[name] = {data, size, crc};
     p += 46 + name_len + extra_len + comment_len;
   }
   return entries;
