@@ -42,6 +42,10 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(PROJ REQUIRED IMPORTED_TARGET proj)
 # CRC-32 of checkpoint zip entries.
 find_package(ZLIB REQUIRED)
+# The decoders OpenCV itself uses, called directly to check image files.
+find_package(JPEG REQUIRED)
+find_package(PNG REQUIRED)
+find_package(TIFF 4.5 REQUIRED)
 
 # Layers are globbed so a new source file needs no CMake edit; tests are the
 # *_test.cc files beside the code.
@@ -66,7 +70,7 @@ add_library(citymatch_lib STATIC ${CITYMATCH_SOURCES})
 set_target_properties(citymatch_lib PROPERTIES OUTPUT_NAME citymatch)
 target_include_directories(citymatch_lib PUBLIC ${CMAKE_SOURCE_DIR}/src ${CMAKE_BINARY_DIR}/generated)
 target_link_libraries(citymatch_lib PUBLIC ${OpenCV_LIBS} Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads ${TORCH_LIBRARIES}
-  citygml::citygml PkgConfig::PROJ ZLIB::ZLIB)
+  citygml::citygml PkgConfig::PROJ ZLIB::ZLIB JPEG::JPEG PNG::PNG TIFF::TIFF)
 target_compile_options(citymatch_lib PRIVATE -Wall -Wextra)
 
 file(GLOB APP_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/citymatch/apps/*.cc)

@@ -3,27 +3,70 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <vector>
 
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
+#include "citymatch/image/image_check.h"
 
 namespace citymatch {
 
+namespace {
+
+// The whole file, with an Error naming it when it is missing, a folder,
+// unreadable or empty.
+std::string ReadImageFile(const std::string& path) {
+  std::error_code ec;
+  const auto status = std::filesystem::status(path, ec);
+  if (!std::filesystem::exists(status)) ThrowError(path + ": image file does not exist");
+  if (std::filesystem::is_directory(status)) {
+    ThrowError(path + ": is a directory, not an image file");
+  }
+  std::ifstream in(path, std::ios::binary);
+  if (!in) ThrowError(path + ": cannot open image file");
+  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (in.bad()) ThrowError(path + ": read error");
+  if (bytes.empty()) ThrowError(path + ": image file is empty (0 bytes)");
+  return bytes;
+}
+
+std::string FirstBytesHex(const std::string& bytes) {
+  static const char* digits = "0123456789abcdef";
+  std::string out = "0x";
+  for (size_t k = 0; k < std::min<size_t>(bytes.size(), 8); ++k) {
+    out += digits[static_cast<unsigned char>(bytes[k]) >> 4];
+    out += digits[static_cast<unsigned char>(bytes[k]) & 15];
+  }
+  return out;
+}
+
+}  // namespace
+
 cv::Mat LoadImageRGB(const std::string& path) {
-  if (!FileExists(path)) ThrowError(path + ": image file does not exist");
-  // imread logs nothing useful and returns an empty Mat on every failure, so
-  // the reason is reported from what we know.
+  const std::string bytes = ReadImageFile(path);
+  // imread decodes damaged files without failing (grey fill, missing rows),
+  // so the format's own decoder checks the file first; OpenCV then decodes
+  // the same bytes, so the pixels are exactly imread's.
+  const ImageHeader header = CheckImageBytes(path, bytes);
   cv::Mat bgr;
   try {
-    bgr = cv::imread(path, cv::IMREAD_COLOR);
+    const cv::Mat buffer(1, static_cast<int>(bytes.size()), CV_8U, const_cast<char*>(bytes.data()));
+    bgr = cv::imdecode(buffer, cv::IMREAD_COLOR);
   } catch (const cv::Exception& e) {
     ThrowError(path + ": cannot decode image (" + e.what() + ")");
   }
   if (bgr.empty() || bgr.cols == 0 || bgr.rows == 0) {
-    ThrowError(path + ": cannot decode image (empty, corrupt or unsupported format)");
+    if (header.format == ImageFormat::kOther) {
+      ThrowError(path + ": not an image in a format OpenCV reads (first bytes " +
+                 FirstBytesHex(bytes) + "), or a corrupt one");
+    }
+    ThrowError(path + ": " + ImageFormatName(header.format) +
+               ": OpenCV cannot decode it (unsupported variant)");
   }
   cv::Mat rgb;
   cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);

@@ -6,8 +6,11 @@
 
 namespace citymatch {
 
-// Loads an image as 8-bit RGB (3 channels, RGB order as glue-factory).
-// Throws Error naming the file when it is missing or cannot be decoded.
+// Loads an image as 8-bit RGB (3 channels, RGB order as glue-factory), with
+// exactly cv::imread's pixels. Throws Error naming the file when it is
+// missing, a folder, empty, not an image, larger than kMaxImagePixels, or
+// truncated or corrupt: JPEG, PNG, TIFF and PNM files are first decoded by
+// their own decoder with warnings as errors (image_check.h).
 cv::Mat LoadImageRGB(const std::string& path);
 // Width and height of an image file (decodes it; Error as LoadImageRGB).
 cv::Size ImageSizeOf(const std::string& path);
