@@ -247,6 +247,26 @@ TEST_F(BadImage, HugeDimensionsAreRefusedBeforeDecoding) {
     jpeg[sof + k + 1] = static_cast<char>(60000 & 0xff);
   }
   ExpectContains(ErrorFor("huge.jpg", jpeg), "JPEG: declares 60000x60000 pixels");
+  // A real TIFF whose first directory says 60000x60000 (SHORT values).
+  std::string tiff = ReadFile(Shared(kTiff));
+  ASSERT_EQ(tiff.substr(0, 4), std::string("II*\0", 4));
+  auto le = [&](size_t at, int n) {
+    uint32_t v = 0;
+    for (int k = n - 1; k >= 0; --k) v = (v << 8) | static_cast<unsigned char>(tiff[at + k]);
+    return v;
+  };
+  const size_t ifd = le(4, 4);
+  int patched = 0;
+  for (uint32_t e = 0; e < le(ifd, 2); ++e) {
+    const size_t entry = ifd + 2 + 12 * e;
+    if ((le(entry, 2) == 256 || le(entry, 2) == 257) && le(entry + 2, 2) == 3) {
+      tiff[entry + 8] = static_cast<char>(60000 & 0xff);
+      tiff[entry + 9] = static_cast<char>(60000 >> 8);
+      ++patched;
+    }
+  }
+  ASSERT_EQ(patched, 2);
+  ExpectContains(ErrorFor("huge.tif", tiff), "TIFF: declares 60000x60000 pixels");
   // 0x0 is no image either.
   ExpectContains(ErrorFor("empty.png", PngHeader(0, 0)), "PNG: corrupt");
 }

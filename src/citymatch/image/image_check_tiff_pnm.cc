@@ -90,19 +90,24 @@ ImageHeader CheckTiff(const std::string& path, const std::string& bytes) {
     if (tif != nullptr) TIFFClose(tif);
     Fail(path, kTiff, "corrupt or truncated: " + what);
   };
-  if (tif == nullptr || !src.problem.empty()) {
-    fail(src.problem.empty() ? "libtiff cannot open it" : src.problem);
-  }
+  if (tif == nullptr) fail(src.problem.empty() ? "libtiff cannot open it" : src.problem);
   uint32_t width = 0, height = 0;
-  if (!TIFFGetField(tif, TIFFTAG_IMAGEWIDTH, &width) ||
-      !TIFFGetField(tif, TIFFTAG_IMAGELENGTH, &height)) {
-    fail("no image width or length");
+  const bool sized = TIFFGetField(tif, TIFFTAG_IMAGEWIDTH, &width) &&
+                     TIFFGetField(tif, TIFFTAG_IMAGELENGTH, &height);
+  // Oversized dimensions are named even where libtiff has already warned
+  // about strips that do not fit them.
+  if (sized && width > 0 && height > 0) {
+    try {
+      CheckDimensions(path, kTiff, width, height);
+    } catch (...) {
+      TIFFClose(tif);
+      throw;
+    }
   }
-  try {
-    CheckDimensions(path, kTiff, width, height);
-  } catch (...) {
-    TIFFClose(tif);
-    throw;
+  if (!src.problem.empty()) fail(src.problem);
+  if (!sized) fail("no image width or length");
+  if (width == 0 || height == 0) {
+    fail("image of " + std::to_string(width) + "x" + std::to_string(height) + " pixels (empty)");
   }
   // OpenCV decodes the first image only, so only its strips or tiles are
   // read (and decompressed).
