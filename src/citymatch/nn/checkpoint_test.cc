@@ -1,3 +1,4 @@
+#include "citymatch/core/test_paths.h"
 #include "citymatch/nn/checkpoint.h"
 
 #include <gtest/gtest.h>
@@ -14,7 +15,6 @@
 #include <vector>
 
 #include "citymatch/core/error.h"
-#include "citymatch/core/test_paths.h"
 
 namespace citymatch {
 namespace {

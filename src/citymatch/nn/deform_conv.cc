@@ -35,8 +35,8 @@ torch::Tensor DeformConv2d(const torch::Tensor& input, const torch::Tensor& offs
                " and offset " + ShapeString(offset) + " do not fit (one offset group, output " +
                std::to_string(ho) + "x" + std::to_string(wo) + ")");
   }
-  if (mask.defined() &&
-      (mask.size(0) != b || mask.size(1) != taps || mask.size(2) != ho || mask.size(3) != wo)) {
+  if (mask.defined() && (mask.size(0) != b || mask.size(1) != taps || mask.size(2) != ho ||
+                         mask.size(3) != wo)) {
     ThrowError("DeformConv2d: mask " + ShapeString(mask) + " does not fit offset " +
                ShapeString(offset));
   }

@@ -10,8 +10,7 @@
 namespace citymatch {
 namespace {
 
-const std::string kFixture =
-    JoinPath(DirName(__FILE__), "../features/testdata/deform_conv_reference.pt");
+const std::string kFixture = JoinPath(DirName(__FILE__), "../features/testdata/deform_conv_reference.pt");
 
 double MaxAbs(const torch::Tensor& a, const torch::Tensor& b) {
   return (a - b).abs().max().item<double>();
@@ -25,7 +24,8 @@ TEST(DeformConv2d, ZeroOffsetsEqualRegularConvolution) {
     const torch::Tensor w = torch::randn({7, 5, 3, 3});
     const torch::Tensor b = torch::randn({7});
     const torch::Tensor expected = torch::conv2d(x, w, b, stride, padding, dilation);
-    const torch::Tensor offset = torch::zeros({2, 18, expected.size(2), expected.size(3)});
+    const torch::Tensor offset =
+        torch::zeros({2, 18, expected.size(2), expected.size(3)});
     const torch::Tensor y =
         DeformConv2d(x, offset, w, b, {}, DeformConvParams{stride, padding, dilation});
     ASSERT_EQ(y.sizes(), expected.sizes());

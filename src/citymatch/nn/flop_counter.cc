@@ -56,8 +56,8 @@ void CountConvolution(c10::ArrayRef<const c10::IValue> in) {
   for (size_t i = 0; i < spatial; ++i) {
     const int64_t n = x[2 + i], k = w[2 + i];
     const int64_t s = at(stride, i, 1), p = at(pad, i, 0), d = at(dil, i, 1);
-    const int64_t out =
-        transposed ? (n - 1) * s - 2 * p + d * (k - 1) + 1 : (n + 2 * p - d * (k - 1) - 1) / s + 1;
+    const int64_t out = transposed ? (n - 1) * s - 2 * p + d * (k - 1) + 1
+                                   : (n + 2 * p - d * (k - 1) - 1) / s + 1;
     positions *= static_cast<double>(transposed ? n : std::max<int64_t>(out, 0));
   }
   // weight: (Cout, Cin/groups, k...) for convolution; (Cin, Cout/groups, k...)
@@ -101,8 +101,9 @@ FlopCounter::FlopCounter() {
   if (g_active.fetch_add(1) != 0) ThrowError("FlopCounter: only one counter at a time");
   g_flops = 0.0;
   g_ops = 0;
-  Handle() = at::addGlobalCallback(
-      at::RecordFunctionCallback(&OnStart).needsInputs(true).scopes({at::RecordScope::FUNCTION}));
+  Handle() = at::addGlobalCallback(at::RecordFunctionCallback(&OnStart)
+                                       .needsInputs(true)
+                                       .scopes({at::RecordScope::FUNCTION}));
 }
 
 FlopCounter::~FlopCounter() {

@@ -50,8 +50,7 @@ TEST(FlopCounter, CountsMatrixProductsAndConvolutionsExactly) {
 
 TEST(FlopCounter, LinearLayerCountedOnce) {
   torch::NoGradGuard no_grad;
-  const torch::Tensor x = torch::rand({64, 32}), w = torch::rand({48, 32}),
-                      bias = torch::rand({48});
+  const torch::Tensor x = torch::rand({64, 32}), w = torch::rand({48, 32}), bias = torch::rand({48});
   FlopCounter c;
   torch::linear(x, w, bias);
   EXPECT_DOUBLE_EQ(c.flops(), 2.0 * 64 * 32 * 48);
