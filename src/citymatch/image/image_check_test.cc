@@ -281,7 +281,7 @@ TEST_F(BadImage, NotAnImage) {
   ExpectContains(LoadError(missing), missing + ": image file does not exist");
 }
 
-TEST(ImageCheck, CheckCostsLessThanTheDecode) {
+TEST(ImageCheck, CheckAndDecodeTimes) {
   const std::string path = Shared(kCar);
   const std::string bytes = ReadFile(path);
   const cv::Mat buffer(1, static_cast<int>(bytes.size()), CV_8U, const_cast<char*>(bytes.data()));
