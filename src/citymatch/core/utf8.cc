@@ -2,6 +2,8 @@
 
 #include <cstdint>
 
+#include "citymatch/core/error.h"
+
 namespace citymatch {
 
 bool IsValidUtf8(const std::string& text) {
@@ -33,6 +35,13 @@ bool IsValidUtf8(const std::string& text) {
     i += len;
   }
   return true;
+}
+
+void CheckUtf8Line(const std::string& file, int line, const std::string& text) {
+  if (!IsValidUtf8(text)) {
+    ThrowInputError(file, line,
+                    "not valid UTF-8 (file names must be UTF-8: results are written as JSON)");
+  }
 }
 
 }  // namespace citymatch

@@ -9,4 +9,7 @@ namespace citymatch {
 // read from input files (paths in pairs and cameras files) is checked.
 bool IsValidUtf8(const std::string& text);
 
+// Error "file:line: not valid UTF-8 ..." unless `text` is UTF-8.
+void CheckUtf8Line(const std::string& file, int line, const std::string& text);
+
 }  // namespace citymatch

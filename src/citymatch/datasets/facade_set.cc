@@ -9,6 +9,7 @@
 #include "citymatch/citygml/texture_coords_io.h"
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
+#include "citymatch/core/utf8.h"
 #include "citymatch/core/log.h"
 #include "citymatch/geometry/pose_io.h"
 #include "citymatch/image/image.h"
@@ -119,6 +120,7 @@ std::vector<CameraListEntry> ReadCameraList(const std::string& file) {
     const int line = static_cast<int>(li) + 1;
     const std::vector<std::string> tok = SplitWhitespace(lines[li]);
     if (tok.empty() || tok[0][0] == '#') continue;
+    CheckUtf8Line(file, line, lines[li]);
     if (tok.size() != 24) {
       ThrowInputError(file, line,
                       "expected 24 fields `image_path K(9) R(9) t(3) width height`, got " +

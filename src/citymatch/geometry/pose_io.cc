@@ -5,6 +5,7 @@
 
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
+#include "citymatch/core/utf8.h"
 #include "citymatch/core/format.h"
 
 namespace citymatch {
@@ -31,6 +32,7 @@ void ForEachPairsLine(const std::string& file, int num_fields, const std::string
     const int line = static_cast<int>(li) + 1;
     const std::vector<std::string> tok = SplitWhitespace(lines[li]);
     if (tok.empty()) continue;
+    CheckUtf8Line(file, line, lines[li]);
     if (static_cast<int>(tok.size()) != num_fields) {
       ThrowInputError(file, line,
                       "expected " + std::to_string(num_fields) + " fields (" + layout +

@@ -8,6 +8,7 @@
 
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
+#include "citymatch/core/utf8.h"
 #include "citymatch/core/format.h"
 #include "citymatch/core/hash.h"
 #include "citymatch/core/log.h"
@@ -56,6 +57,7 @@ std::vector<TrajectoryImage> SelectImages(const TrajectoryOptions& options,
       const int line = static_cast<int>(i) + 1;
       const std::vector<std::string> tok = SplitWhitespace(lines[i]);
       if (tok.empty() || tok[0][0] == '#') continue;
+      CheckUtf8Line(options.images_list, line, lines[i]);
       if (tok.size() != 1) {
         ThrowInputError(options.images_list, line,
                         "expected one image path, got " + std::to_string(tok.size()) + " fields");
