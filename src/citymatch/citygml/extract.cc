@@ -13,11 +13,11 @@
 
 #include "citymatch/citygml/crs.h"
 #include "citymatch/citygml/reader_util.h"
-#include "citymatch/citygml/staging_dir.h"
 #include "citymatch/citygml/texture_coords_io.h"
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
 #include "citymatch/core/log.h"
+#include "citymatch/core/staged_dir.h"
 #include "citymatch/geometry/polygon.h"
 #include "citymatch/image/image.h"
 
@@ -142,7 +142,7 @@ namespace {
 class FacadeExtractor {
  public:
   // `staging`: where the files go until the commit (null: nothing written).
-  FacadeExtractor(const ExtractOptions& options, const StagingDir* staging)
+  FacadeExtractor(const ExtractOptions& options, const StagedDir* staging)
       : options_(options), staging_(staging) {}
   void AddSurface(const CityModel& model, const Surface& s);
   // texture_coords.json and facades.json, unless write_images is off.
@@ -170,7 +170,7 @@ class FacadeExtractor {
   void Keep(const Surface& s, const SurfaceTexture& tex, const cv::Mat& crop, ExtractedFacade f);
 
   const ExtractOptions& options_;
-  const StagingDir* staging_;
+  const StagedDir* staging_;
   ExtractReport report_;
   TextureCache cache_;
   std::set<std::string> used_names_;
@@ -396,7 +396,7 @@ void FacadeExtractor::Keep(const Surface& s, const SurfaceTexture& tex, const cv
   used_names_.insert(name);
   f.name = name;
   f.face.name = name;
-  if (staging_ != nullptr) WriteImageRGB(staging_->Path(name), crop.clone());
+  if (staging_ != nullptr) WriteImageRGB(JoinPath(staging_->path(), name), crop.clone());
   coords_[name] = f.face;
   report_.facades.push_back(std::move(f));
   ++report_.kept;
@@ -404,18 +404,18 @@ void FacadeExtractor::Keep(const Surface& s, const SurfaceTexture& tex, const cv
 
 void FacadeExtractor::WriteIndex() const {
   if (staging_ == nullptr) return;
-  WriteFileAtomic(staging_->Path("texture_coords.json"), FormatTextureCoords(coords_));
+  WriteFileAtomic(JoinPath(staging_->path(), "texture_coords.json"), FormatTextureCoords(coords_));
   nlohmann::json arr = nlohmann::json::array();
   for (const ExtractedFacade& f : report_.facades) arr.push_back(FacadeJson(f));
-  WriteFileAtomic(staging_->Path("facades.json"), arr.dump(1) + "\n");
+  WriteFileAtomic(JoinPath(staging_->path(), "facades.json"), arr.dump(1) + "\n");
 }
 
 }  // namespace
 
 ExtractReport ExtractFacades(const std::vector<CityModel>& models, const ExtractOptions& options) {
   const auto t0 = std::chrono::steady_clock::now();
-  std::unique_ptr<StagingDir> staging;
-  if (options.write_images) staging = std::make_unique<StagingDir>(options.out_dir);
+  std::unique_ptr<StagedDir> staging;
+  if (options.write_images) staging = std::make_unique<StagedDir>(options.out_dir);
   FacadeExtractor extractor(options, staging.get());
   for (const CityModel& model : models) {
     for (const Surface& s : model.surfaces) extractor.AddSurface(model, s);
