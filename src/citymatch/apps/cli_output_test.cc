@@ -1,13 +1,13 @@
 // End-to-end tests of the citymatch binary: bad options and inputs exit 1
 // with a message naming the option or file, and earlier outputs survive.
 #include <gtest/gtest.h>
-#include <sys/wait.h>
 
 #include <array>
 #include <cstdio>
 #include <filesystem>
 #include <string>
 
+#include "citymatch/apps/cli_test_util.h"
 #include "citymatch/core/file_util.h"
 #include "citymatch/core/test_paths.h"
 #include "citymatch/core/test_util.h"
@@ -17,27 +17,9 @@ namespace {
 
 namespace fs = std::filesystem;
 
-struct RunResult {
-  int exit_code = -1;
-  std::string output;  // stdout and stderr together
-};
-
-RunResult RunBinary(const std::string& args) {
-  const std::string cmd = std::string(CITYMATCH_BINARY) + " " + args + " 2>&1";
-  RunResult r;
-  FILE* pipe = ::popen(cmd.c_str(), "r");
-  if (pipe == nullptr) return r;
-  std::array<char, 4096> buf;
-  size_t n;
-  while ((n = std::fread(buf.data(), 1, buf.size(), pipe)) > 0) r.output.append(buf.data(), n);
-  const int status = ::pclose(pipe);
-  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return r;
-}
-
 // Exit 1 (a user error, not an internal one) with every piece in the output.
 void ExpectUserError(const std::string& args, const std::vector<std::string>& pieces) {
-  const RunResult r = RunBinary(args);
+  const RunResult r = RunCitymatch(args);
   EXPECT_EQ(r.exit_code, 1) << args << "\n" << r.output;
   EXPECT_EQ(r.output.find("internal error"), std::string::npos) << args << "\n" << r.output;
   for (const std::string& p : pieces) {
@@ -118,7 +100,7 @@ TEST(CliOutputs, EvalOfAnotherMethodIntoAnExistingOutIsRefused) {
   const std::string out = JoinPath(tmp.path(), "out");
   const std::string eval = "eval tum --data " + kTum +
                            " --pairs pairs_offline.txt --max-pairs 1 --cache-dir '' --out " + out;
-  RunResult r = RunBinary(eval + " --method oracle");
+  RunResult r = RunCitymatch(eval + " --method oracle");
   ASSERT_EQ(r.exit_code, 0) << r.output;
   const std::string summary = ReadFile(JoinPath(out, "summary.json"));
   const std::string pairs = ReadFile(JoinPath(out, "pairs.jsonl"));
@@ -127,9 +109,9 @@ TEST(CliOutputs, EvalOfAnotherMethodIntoAnExistingOutIsRefused) {
   EXPECT_EQ(ReadFile(JoinPath(out, "pairs.jsonl")), pairs);
   // Other settings of the same method are another configuration too.
   ExpectUserError(eval + " --method oracle --ransac-th 4", {out, "th=4"});
-  r = RunBinary(eval + " --method oracle");  // the same configuration resumes
+  r = RunCitymatch(eval + " --method oracle");  // the same configuration resumes
   EXPECT_EQ(r.exit_code, 0) << r.output;
-  r = RunBinary(eval + " --method orb+nn --overwrite");
+  r = RunCitymatch(eval + " --method orb+nn --overwrite");
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_NE(ReadFile(JoinPath(out, "summary.json")).find("\"method\": \"orb+nn\""),
             std::string::npos);

@@ -1,6 +1,5 @@
 // End-to-end tests of the citymatch binary: exit codes and messages.
 #include <gtest/gtest.h>
-#include <sys/wait.h>
 
 #include <array>
 #include <chrono>
@@ -11,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "citymatch/apps/cli_test_util.h"
 #include "citymatch/core/file_util.h"
 #include "citymatch/core/test_paths.h"
 #include "citymatch/image/image.h"
@@ -19,24 +19,6 @@ namespace citymatch {
 namespace {
 
 namespace fs = std::filesystem;
-
-struct RunResult {
-  int exit_code = -1;
-  std::string output;  // stdout and stderr together
-};
-
-RunResult RunCitymatch(const std::string& args) {
-  const std::string cmd = std::string(CITYMATCH_BINARY) + " " + args + " 2>&1";
-  RunResult r;
-  FILE* pipe = ::popen(cmd.c_str(), "r");
-  if (pipe == nullptr) return r;
-  std::array<char, 4096> buf;
-  size_t n;
-  while ((n = std::fread(buf.data(), 1, buf.size(), pipe)) > 0) r.output.append(buf.data(), n);
-  const int status = ::pclose(pipe);
-  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return r;
-}
 
 std::string TempDir(const std::string& name) {
   const fs::path p = fs::temp_directory_path() / ("citymatch_cli_test_" + name);

@@ -22,7 +22,7 @@ std::string MethodNote(const MethodInfo& m) {
 int RunMethods() {
   std::printf("%-20s %-9s %s\n", "method", "status", "description");
   for (const MethodInfo& m : ListMethods()) {
-    std::printf("%-20s %-9s %s%s\n", m.name.c_str(), m.available ? "runnable" : "missing",
+    std::printf("%-20s %-9s %s%s\n", m.name.c_str(), m.available ? "runnable" : "unusable",
                 m.description.c_str(), MethodNote(m).c_str());
     std::printf("%-20s %-9s reference: %s\n", "", "", m.reference.c_str());
     if (!m.settings.empty()) {

@@ -16,6 +16,7 @@
 #include "citymatch/citygml/texture_coords_io.h"
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
+#include "citymatch/core/format.h"
 #include "citymatch/core/log.h"
 #include "citymatch/core/staged_dir.h"
 #include "citymatch/geometry/polygon.h"
@@ -28,13 +29,6 @@ namespace {
 constexpr double kPixelEdgeTolerance = 1e-3;
 constexpr double kMinArea = 1e-6;        // m^2: below this a ring is degenerate
 constexpr double kPlanarityWarn = 0.05;  // m
-
-// Numbers in messages: short, whatever their size ("%.6g", not 310 digits).
-std::string Short(double v) {
-  char buf[32];
-  std::snprintf(buf, sizeof(buf), "%.6g", v);
-  return buf;
-}
 
 std::string Sanitize(const std::string& s) {
   std::string o;
@@ -250,11 +244,11 @@ bool FacadeExtractor::CheckSt(const std::string& where, const Surface& s,
   for (const auto& r : tex.st) outside = std::max(outside, StOutsideUnitSquare(r));
   if (outside > kStSlack) {
     Skip("st_out_of_range", where + "texture coordinates outside [0, 1] by up to " +
-                                Short(outside) + " (wrapping textures are not cropped)");
+                                FormatShort(outside) + " (wrapping textures are not cropped)");
     return false;
   }
   if (outside > kStRounding) {
-    Warn(where + "texture coordinates outside [0, 1] by up to " + Short(outside) +
+    Warn(where + "texture coordinates outside [0, 1] by up to " + FormatShort(outside) +
          "; kept (the crop is clamped to the texture)");
   }
   return true;
@@ -271,7 +265,7 @@ bool FacadeExtractor::DescribeGeometry(const std::string& where, const Surface& 
   for (size_t r = 1; r < s.rings.size(); ++r) f->area -= RingArea(ClosedRing(s.rings[r]));
   f->normal = RingNormal(f->face.xyz);
   if (!(f->area > kMinArea) || f->normal.norm() == 0) {
-    Skip("zero_area", where + "zero-area ring (" + Short(f->area) + " m^2)");
+    Skip("zero_area", where + "zero-area ring (" + FormatShort(f->area) + " m^2)");
     return false;
   }
   *st_area = std::abs(SignedArea2dAboutOrigin(f->face.st));
@@ -286,7 +280,7 @@ bool FacadeExtractor::DescribeGeometry(const std::string& where, const Surface& 
   }
   f->planarity = MaxPlaneDeviation(f->face.xyz, f->normal);
   if (f->planarity > kPlanarityWarn) {
-    Warn(where + "non-planar ring (" + Short(f->planarity) + " m off its plane)");
+    Warn(where + "non-planar ring (" + FormatShort(f->planarity) + " m off its plane)");
   }
   if (RingSelfIntersects(f->face.xyz, f->normal)) Warn(where + "self-intersecting ring");
   if (f->area < options_.min_area) {

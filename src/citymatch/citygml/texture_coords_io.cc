@@ -18,12 +18,6 @@ namespace {
 // Below this a ring has no usable plane (a real wall is >= 1 m^2).
 constexpr double kMinRingArea = 1e-9;
 
-std::string FormatShort(double v, const char* fmt) {
-  char buf[64];
-  std::snprintf(buf, sizeof(buf), fmt, v);
-  return buf;
-}
-
 std::vector<double> ParseNumberList(const std::string& file, int line, const std::string& entry,
                                     const std::string& key, const std::string& value) {
   std::vector<double> out;
@@ -109,7 +103,7 @@ void CheckRing(const std::string& json_file, int line, const TexturedFace& face)
   const double area = RingArea(face.xyz);
   if (!(area >= kMinRingArea) || RingNormal(face.xyz).isZero(0.0)) {
     ThrowInputError(json_file, line,
-                    where + "degenerate ring (area " + FormatShort(area, "%.3g") +
+                    where + "degenerate ring (area " + FormatShort(area, 3) +
                         " m^2, vertices collinear or coincident)");
   }
   double st_scale = 0.0;
@@ -128,7 +122,7 @@ void WarnStOutsideUnitSquare(const std::string& json_file, int line, const Textu
   LogWarning(FormatLocation(
       json_file, line,
       "entry '" + face.name + "': texture coordinates outside [0, 1] by up to " +
-          FormatShort(outside, "%.6g") +
+          FormatShort(outside) +
           (outside > kStSlack ? " (a wrapping texture: each pixel maps to one repeat only)"
                               : "; kept")));
 }

@@ -143,6 +143,13 @@ TEST(FormatRoundTrip, ParsesBackToTheSameDouble) {
   EXPECT_EQ(FormatRoundTrip(0.1), "0.10000000000000001");
 }
 
+TEST(FormatShort, SignificantDigitsWhateverTheSize) {
+  EXPECT_EQ(FormatShort(1e300), "1e+300");
+  EXPECT_EQ(FormatShort(-3.14159265), "-3.14159");
+  EXPECT_EQ(FormatShort(1234.5678, 3), "1.23e+03");
+  EXPECT_EQ(FormatShort(0.0), "0");
+}
+
 TEST(HashHex, Fnv1a64KnownValues) {
   // Published FNV-1a 64-bit test vectors.
   EXPECT_EQ(HashHex(""), "cbf29ce484222325");

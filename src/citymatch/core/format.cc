@@ -10,4 +10,10 @@ std::string FormatRoundTrip(double value) {
   return buf;
 }
 
+std::string FormatShort(double value, int significant) {
+  char buf[48];
+  std::snprintf(buf, sizeof(buf), "%.*g", significant, value);
+  return buf;
+}
+
 }  // namespace citymatch

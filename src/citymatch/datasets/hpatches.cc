@@ -7,6 +7,7 @@
 
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
+#include "citymatch/core/format.h"
 
 namespace citymatch {
 namespace {
@@ -62,7 +63,7 @@ Eigen::Matrix3d ReadHPatchesHomography(const std::string& path) {
   // Relative test: the matrices are in pixels, so entries span ~1e-6 to ~1e3.
   const double det = h.determinant();
   if (!std::isfinite(det) || std::abs(det) <= 1e-12 * std::pow(h.cwiseAbs().maxCoeff(), 3)) {
-    ThrowInputError(path, 0, "homography is singular (determinant " + std::to_string(det) + ")");
+    ThrowInputError(path, 0, "homography is singular (determinant " + FormatShort(det) + ")");
   }
   return h;
 }
