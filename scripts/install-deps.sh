@@ -9,6 +9,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   libtorch-dev libopenblas0-pthread
   libcitygml-dev libproj-dev proj-data
+  clang libclang-rt-dev
 )
 
 if [ "$(id -u)" -eq 0 ]; then
