@@ -425,5 +425,30 @@ TEST(Robustness, MalformedFilesAndUnknownCrs) {
       Error);
 }
 
+// Inputs found by fuzz/cityjson_fuzzer: each must give an Error, not an
+// escaping nlohmann exception or undefined behaviour.
+TEST(FuzzRegressionCityJson, OverflowingNumberIsMalformedJson) {
+  ScopedTempDir dir;
+  const std::string file =
+      dir.Write("overflow.city.json",
+                R"({"type": "CityJSON", "version": "2.0", "vertices": [[1e999, 0, 0]]})");
+  ExpectErrorContaining([&] { ReadCityModel(file); }, {file, "malformed JSON"});
+}
+
+TEST(FuzzRegressionCityJson, TransformWithoutScaleOrShortTranslate) {
+  ScopedTempDir dir;
+  // const operator[] on a missing key used to be undefined (an assertion in
+  // debug builds).
+  const std::string no_scale =
+      dir.Write("no_scale.city.json", R"({"type": "CityJSON", "version": "2.0",
+        "transform": {"translate": [0, 0, 0]}, "CityObjects": {}, "vertices": []})");
+  ExpectErrorContaining([&] { ReadCityModel(no_scale); }, {no_scale, "invalid CityJSON"});
+  const std::string short_translate =
+      dir.Write("short.city.json", R"({"type": "CityJSON", "version": "2.0",
+        "transform": {"scale": [1, 1, 1], "translate": [0]}, "CityObjects": {}, "vertices": []})");
+  ExpectErrorContaining([&] { ReadCityModel(short_translate); },
+                        {short_translate, "invalid CityJSON"});
+}
+
 }  // namespace
 }  // namespace citymatch

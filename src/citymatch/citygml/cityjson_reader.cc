@@ -198,9 +198,10 @@ void ReadHeaderAndVertices(const std::string& path, const json& doc, CityModel* 
   ResolveModelCrs(path, "metadata.referenceSystem", model);
   Eigen::Vector3d scale(1, 1, 1), translate(0, 0, 0);
   if (doc.contains("transform")) {
+    // at(): a const operator[] on a missing key or index is undefined.
     for (int k = 0; k < 3; ++k) {
-      scale[k] = doc["transform"]["scale"][k].get<double>();
-      translate[k] = doc["transform"]["translate"][k].get<double>();
+      scale[k] = doc["transform"].at("scale").at(k).get<double>();
+      translate[k] = doc["transform"].at("translate").at(k).get<double>();
     }
   } else if (version[0] != '1' || version == "1.1") {
     ThrowError(path + ": CityJSON " + version + " requires \"transform\"");
@@ -276,7 +277,7 @@ CityModel ReadCityJson(const std::string& path) {
   json doc;
   try {
     doc = json::parse(ReadFile(path));
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {  // parse_error, or out_of_range for 1e999
     ThrowError(path + ": malformed JSON: " + e.what());
   }
   CityModel model;

@@ -150,6 +150,8 @@ std::map<std::string, TexturedFace> ReadTextureCoords(const std::string& json_fi
   } catch (const nlohmann::json::parse_error& e) {
     ThrowInputError(json_file, LineOfByte(text, e.byte > 0 ? e.byte - 1 : 0),
                     "malformed JSON (byte " + std::to_string(e.byte) + "): " + e.what());
+  } catch (const nlohmann::json::exception& e) {  // out_of_range for a number like 1e999
+    ThrowInputError(json_file, 0, std::string("malformed JSON: ") + e.what());
   }
   if (!root.is_object()) {
     ThrowInputError(json_file, 1,

@@ -431,5 +431,13 @@ TEST(TumDatasetErrors, MissingImagesAndEntries) {
   ExpectErrorContaining([&] { ds.FaceFor(stray); }, {abs + ":1:", "'other.jpg'"});
 }
 
+// The defect fuzz/cityjson_fuzzer found in the CityJSON reader, here too: a
+// number beyond double makes nlohmann throw out_of_range, not parse_error.
+TEST(FuzzRegressionTextureCoords, OverflowingNumberIsMalformedJson) {
+  ScopedTempDir dir;
+  const std::string file = dir.Write("tc.json", "{\"a.jpg\": {\"st\": 1e999}}\n");
+  ExpectErrorContaining([&] { ReadTextureCoords(file); }, {file, "malformed JSON"});
+}
+
 }  // namespace
 }  // namespace citymatch
