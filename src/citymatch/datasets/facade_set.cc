@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <limits>
 
 #include "citymatch/citygml/texture_coords_io.h"
 #include "citymatch/core/error.h"
@@ -15,6 +16,11 @@ namespace citymatch {
 namespace {
 
 namespace fs = std::filesystem;
+
+// Image sides must fit the int of Camera (a larger double converted to int
+// is undefined behaviour).
+constexpr double kMaxImageSide = std::numeric_limits<int>::max();
+const std::string kMaxSideText = std::to_string(std::numeric_limits<int>::max());
 
 bool IsImageFile(const fs::path& p) {
   std::string ext = p.extension().string();
@@ -125,8 +131,9 @@ std::vector<CameraListEntry> ReadCameraList(const std::string& file) {
     e.camera.K = Matrix3dFromRowMajor(v, 0);
     e.cam_from_world.rotation = Matrix3dFromRowMajor(v, 9);
     e.cam_from_world.translation = Vector3dFrom(v, 18);
-    if (v[21] != std::floor(v[21]) || v[22] != std::floor(v[22]) || v[21] < 1 || v[22] < 1) {
-      ThrowInputError(file, line, "width and height must be positive integers");
+    if (v[21] != std::floor(v[21]) || v[22] != std::floor(v[22]) || v[21] < 1 || v[22] < 1 ||
+        v[21] > kMaxImageSide || v[22] > kMaxImageSide) {
+      ThrowInputError(file, line, "width and height must be integers from 1 to " + kMaxSideText);
     }
     e.camera.width = static_cast<int>(v[21]);
     e.camera.height = static_cast<int>(v[22]);
@@ -177,8 +184,9 @@ Camera ReadCameraJson(const std::string& file) {
   cam.K(1, 2) = number("cy");
   const double w = number("width"), h = number("height");
   if (!(cam.K(0, 0) > 0) || !(cam.K(1, 1) > 0)) ThrowError(file + ": fx and fy must be positive");
-  if (w < 1 || h < 1 || w != std::floor(w) || h != std::floor(h)) {
-    ThrowError(file + ": width and height must be positive integers");
+  if (w < 1 || h < 1 || w != std::floor(w) || h != std::floor(h) || w > kMaxImageSide ||
+      h > kMaxImageSide) {
+    ThrowError(file + ": width and height must be integers from 1 to " + kMaxSideText);
   }
   cam.width = static_cast<int>(w);
   cam.height = static_cast<int>(h);
