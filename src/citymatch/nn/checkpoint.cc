@@ -2,6 +2,7 @@
 
 #include <cstdint>
 #include <cstring>
+#include <deque>
 #include <fstream>
 #include <string>
 #include <unordered_map>
@@ -180,8 +181,9 @@ StateDict ReadZip(const std::string& path, const std::vector<uint8_t>& buf) {
 StateDict ReadLegacy(const std::string& path, const std::vector<uint8_t>& buf) {
   const uint8_t* data = buf.data();
   size_t pos = 0;
+  std::deque<Unpickler> header_vms;  // outlive the values read from them
   auto run = [&](Unpickler::PersistentLoad load) {
-    Unpickler vm(path, data + pos, buf.size() - pos, std::move(load));
+    Unpickler& vm = header_vms.emplace_back(path, data + pos, buf.size() - pos, std::move(load));
     ValuePtr v = vm.Load();
     pos += vm.position();
     return v;

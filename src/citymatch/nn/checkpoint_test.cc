@@ -1,4 +1,3 @@
-#include "citymatch/core/test_paths.h"
 #include "citymatch/nn/checkpoint.h"
 
 #include <gtest/gtest.h>
@@ -15,6 +14,8 @@
 #include <vector>
 
 #include "citymatch/core/error.h"
+#include "citymatch/core/test_paths.h"
+#include "citymatch/nn/pickle_vm.h"
 
 namespace citymatch {
 namespace {
@@ -257,6 +258,27 @@ TEST(Checkpoint, SuperPointHasTheMagicLeapLayout) {
   EXPECT_EQ(sd.at("conv1a.weight").sizes().vec(), (std::vector<int64_t>{64, 1, 3, 3}));
   EXPECT_EQ(sd.at("convDb.bias").sizes().vec(), (std::vector<int64_t>{256}));
   EXPECT_EQ(sd.at("convPb.weight").sizes().vec(), (std::vector<int64_t>{65, 256, 1, 1}));
+}
+
+// Found by fuzz/checkpoint_fuzzer (LeakSanitizer): a list appended to itself
+// through the memo formed a shared_ptr cycle that was never freed.
+TEST(FuzzRegressionCheckpoint, SelfContainingListIsFreed) {
+  // PROTO 2, EMPTY_LIST, BINPUT 0, BINGET 0, APPEND, STOP.
+  const char kCycle[] =
+      "\x80\x02]q\x00h\x00"
+      "a.";
+  const std::string bytes(kCycle, sizeof(kCycle) - 1);
+  std::weak_ptr<pickle::Value> list;
+  {
+    pickle::Unpickler vm("cycle.pkl", reinterpret_cast<const uint8_t*>(bytes.data()), bytes.size(),
+                         nullptr);
+    const pickle::ValuePtr v = vm.Load();
+    ASSERT_EQ(v->kind, pickle::Kind::kList);
+    ASSERT_EQ(v->items.size(), 1u);
+    EXPECT_EQ(v->items[0], v);
+    list = v;
+  }
+  EXPECT_TRUE(list.expired());
 }
 
 }  // namespace

@@ -91,6 +91,21 @@ std::string Hex(const uint8_t* p, size_t n) {
   return out;
 }
 
+Unpickler::~Unpickler() {
+  // Hold every value still alive, then empty them all: nothing is freed
+  // while emptying, so neither a cycle nor a deep nesting recurses.
+  std::vector<ValuePtr> alive;
+  for (const std::weak_ptr<Value>& w : made_) {
+    if (ValuePtr v = w.lock()) alive.push_back(std::move(v));
+  }
+  for (const ValuePtr& v : alive) {
+    v->items.clear();
+    v->entries.clear();
+    v->type.reset();
+    v->storage.reset();
+  }
+}
+
 ValuePtr Unpickler::Load() {
   stack_.clear();
   marks_.clear();

@@ -77,6 +77,13 @@ class Unpickler {
 
   Unpickler(const std::string& path, const uint8_t* data, size_t size, PersistentLoad persistent)
       : path_(path), data_(data), size_(size), persistent_(std::move(persistent)) {}
+  // A damaged pickle can make values contain each other (a list appended to
+  // itself through the memo or DUP), which shared_ptr never frees: the
+  // machine empties the containers of every value it made when it is
+  // destroyed, so it must outlive the use of what Load returned.
+  ~Unpickler();
+  Unpickler(const Unpickler&) = delete;
+  Unpickler& operator=(const Unpickler&) = delete;
 
   size_t position() const { return pos_; }
 
@@ -111,7 +118,10 @@ class Unpickler {
   [[noreturn]] void UnsupportedOpcode(uint8_t op, size_t op_pos) const;
 
   // The stack, the marks and the memo.
-  void Push(ValuePtr v) { stack_.push_back(std::move(v)); }
+  void Push(ValuePtr v) {
+    made_.push_back(v);
+    stack_.push_back(std::move(v));
+  }
   ValuePtr Pop();
   const ValuePtr& Top();
   std::vector<ValuePtr> PopMark();
@@ -134,6 +144,7 @@ class Unpickler {
   std::vector<ValuePtr> stack_;
   std::vector<size_t> marks_;
   std::unordered_map<uint64_t, ValuePtr> memo_;
+  std::vector<std::weak_ptr<Value>> made_;  // every value pushed, for ~Unpickler
 };
 
 // A torch storage persistent id, ('storage', storage_type, key, location,
