@@ -85,13 +85,33 @@ for t in "${targets[@]}"; do
   dict=()
   [ -f "fuzz/dict/$t.dict" ] && dict=(-dict="fuzz/dict/$t.dict")
   log="build-fuzz/runs/$t.log"
-  rc=0
-  # shellcheck disable=SC2086
-  TMPDIR="$tmp_root" "$bin" "$corpus" -max_total_time="$seconds" -timeout=25 -rss_limit_mb=2560 \
-    -max_len="$(max_len_of "$t")" "${dict[@]}" -artifact_prefix="fuzz-artifacts/$t/" \
-    -keep_seed=1 -print_final_stats=1 "${extra[@]}" ${FUZZ_ARGS:-} >"$log" 2>&1 || rc=$?
-  execs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$log" | tail -1)
+  # citygml runs in processes of at most 60 s on the same corpus: the
+  # suppressed libcitygml leak (~80 kB per malformed file) would otherwise
+  # pile up past the RSS limit (2.5 GB after ~30k inputs).
+  chunk="$seconds"
+  [ "$t" = citygml ] && [ "$chunk" -gt 60 ] && chunk=60
+  rc=0 execs=0 elapsed=0 procs=0
+  : >"$log"
+  while [ "$rc" -eq 0 ] && [ "$elapsed" -lt "$seconds" ]; do
+    part=$((seconds - elapsed < chunk ? seconds - elapsed : chunk))
+    start=$(date +%s)
+    before=$(grep -c '^stat::number_of_executed_units' "$log" || true)
+    # shellcheck disable=SC2086
+    TMPDIR="$tmp_root" "$bin" "$corpus" -max_total_time="$part" -timeout=25 -rss_limit_mb=2560 \
+      -max_len="$(max_len_of "$t")" "${dict[@]}" -artifact_prefix="fuzz-artifacts/$t/" \
+      -keep_seed=1 -print_final_stats=1 "${extra[@]}" ${FUZZ_ARGS:-} >>"$log" 2>&1 || rc=$?
+    elapsed=$((elapsed + $(date +%s) - start)) procs=$((procs + 1))
+    n=0
+    if [ "$(grep -c '^stat::number_of_executed_units' "$log" || true)" -gt "$before" ]; then
+      n=$(sed -n 's/^stat::number_of_executed_units: *//p' "$log" | tail -1)
+    fi
+    execs=$((execs + ${n:-0}))
+    # -runs=N ends a process early: the target has had its executions.
+    [ "$(date +%s)" -lt $((start + part)) ] && break
+  done
+  # libFuzzer's own average for one process; over several, per wall second.
   rate=$(sed -n 's/^stat::average_exec_per_sec: *//p' "$log" | tail -1)
+  [ "$procs" -gt 1 ] && rate=$((execs / (elapsed > 0 ? elapsed : 1)))
   if [ "$rc" -eq 0 ]; then
     result=ok
   else
