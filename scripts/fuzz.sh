@@ -85,11 +85,11 @@ for t in "${targets[@]}"; do
   dict=()
   [ -f "fuzz/dict/$t.dict" ] && dict=(-dict="fuzz/dict/$t.dict")
   log="build-fuzz/runs/$t.log"
-  # citygml runs in processes of at most 60 s on the same corpus: the
+  # citygml runs in processes of at most 15 s on the same corpus: the
   # suppressed libcitygml leak (~80 kB per malformed file) would otherwise
-  # pile up past the RSS limit (2.5 GB after ~30k inputs).
+  # pile up past the RSS limit (2.5 GB after ~30k inputs, 40 s at 800/s).
   chunk="$seconds"
-  [ "$t" = citygml ] && [ "$chunk" -gt 60 ] && chunk=60
+  [ "$t" = citygml ] && [ "$chunk" -gt 15 ] && chunk=15
   rc=0 execs=0 elapsed=0 procs=0
   : >"$log"
   while [ "$rc" -eq 0 ] && [ "$elapsed" -lt "$seconds" ]; do

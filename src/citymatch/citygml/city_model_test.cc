@@ -450,5 +450,26 @@ TEST(FuzzRegressionCityJson, TransformWithoutScaleOrShortTranslate) {
                         {short_translate, "invalid CityJSON"});
 }
 
+// Found by fuzz/citygml_fuzzer: libcitygml segfaulted on an externalObject
+// inside informationSystem; external references are now ignored.
+TEST(FuzzRegressionCityGml, MisplacedExternalObjectIsIgnored) {
+  ScopedTempDir dir;
+  const std::string original = kTum + "DEBY_LOD2_4906970.gml";
+  std::string text = ReadFile(original);
+  const std::string end_system = "</core:informationSystem>";
+  const std::string end_reference = "</core:externalReference>";
+  const size_t a = text.find(end_system);
+  ASSERT_NE(a, std::string::npos);
+  text.erase(a, end_system.size());
+  const size_t b = text.find(end_reference, a);
+  ASSERT_NE(b, std::string::npos);
+  text.insert(b, end_system);
+  const std::string file = dir.Write("nested.gml", text);
+  const CityModel model = ReadCityGml(file);
+  EXPECT_EQ(model.surfaces.size(), ReadCityGml(original).surfaces.size());
+  const std::string unclosed = dir.Write("unclosed.gml", text.substr(0, text.find(end_reference)));
+  ExpectErrorContaining([&] { ReadCityGml(unclosed); }, {unclosed, "malformed"});
+}
+
 }  // namespace
 }  // namespace citymatch

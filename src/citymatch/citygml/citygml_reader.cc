@@ -20,6 +20,7 @@
 #include <citygml/texturetargetdefinition.h>
 
 #include <algorithm>
+#include <cctype>
 #include <map>
 #include <mutex>
 #include <regex>
@@ -225,6 +226,36 @@ void WarnUndeclaredPrefixes(const std::string& path, const std::string& text, Ci
   }
 }
 
+// libcitygml 2.x dereferences a null pointer when an externalReference's
+// children are misplaced (externalObject inside informationSystem, found by
+// fuzzing). citymatch uses no external references, so their elements are
+// blanked before the text reaches libcitygml, newlines kept so that lines
+// in messages stay right; an unclosed one blanks the rest of the file, which
+// the XML parser then reports.
+std::string WithoutExternalReferences(std::string text) {
+  const std::string kName = "externalReference";
+  for (size_t lt = text.find('<'); lt != std::string::npos; lt = text.find('<', lt + 1)) {
+    size_t end = lt + 1;
+    while (end < text.size() && !std::isspace(static_cast<unsigned char>(text[end])) &&
+           text[end] != '>' && text[end] != '/') {
+      ++end;
+    }
+    const std::string qname = text.substr(lt + 1, end - lt - 1);
+    if (qname != kName &&
+        (qname.size() <= kName.size() ||
+         qname.compare(qname.size() - kName.size() - 1, std::string::npos, ":" + kName) != 0)) {
+      continue;
+    }
+    const size_t close = text.find("</" + qname, end);
+    const size_t gt = close == std::string::npos ? close : text.find('>', close);
+    const size_t stop = gt == std::string::npos ? text.size() : gt + 1;
+    for (size_t i = lt; i < stop; ++i) {
+      if (text[i] != '\n') text[i] = ' ';
+    }
+  }
+  return text;
+}
+
 // libcitygml's model of the text, keeping the rings as parsed.
 std::shared_ptr<const citygml::CityModel> Parse(const std::string& path, const std::string& text,
                                                 const std::shared_ptr<CollectingLogger>& logger) {
@@ -298,7 +329,8 @@ CityModel ReadCityGml(const std::string& path) {
   model.format = "CityGML";
   WarnUndeclaredPrefixes(path, text, &model);
   auto logger = std::make_shared<CollectingLogger>();
-  const std::shared_ptr<const citygml::CityModel> city = Parse(path, text, logger);
+  const std::shared_ptr<const citygml::CityModel> city =
+      Parse(path, WithoutExternalReferences(text), logger);
   CheckParserMessages(path, city.get(), *logger, &model);
   model.srs_name = SrsName(*city, text);
   ResolveModelCrs(path, "srsName", &model);
