@@ -10,6 +10,7 @@ packages=(
   libtorch-dev libopenblas0-pthread
   libcitygml-dev libproj-dev proj-data
   zlib1g-dev libjpeg62-turbo-dev libpng-dev libtiff-dev
+  clang libclang-rt-dev
 )
 
 if [ "$(id -u)" -eq 0 ]; then

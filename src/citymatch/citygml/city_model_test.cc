@@ -425,5 +425,51 @@ TEST(Robustness, MalformedFilesAndUnknownCrs) {
       Error);
 }
 
+// Inputs found by fuzz/cityjson_fuzzer: each must give an Error, not an
+// escaping nlohmann exception or undefined behaviour.
+TEST(FuzzRegressionCityJson, OverflowingNumberIsMalformedJson) {
+  ScopedTempDir dir;
+  const std::string file =
+      dir.Write("overflow.city.json",
+                R"({"type": "CityJSON", "version": "2.0", "vertices": [[1e999, 0, 0]]})");
+  ExpectErrorContaining([&] { ReadCityModel(file); }, {file, "malformed JSON"});
+}
+
+TEST(FuzzRegressionCityJson, TransformWithoutScaleOrShortTranslate) {
+  ScopedTempDir dir;
+  // const operator[] on a missing key used to be undefined (an assertion in
+  // debug builds).
+  const std::string no_scale =
+      dir.Write("no_scale.city.json", R"({"type": "CityJSON", "version": "2.0",
+        "transform": {"translate": [0, 0, 0]}, "CityObjects": {}, "vertices": []})");
+  ExpectErrorContaining([&] { ReadCityModel(no_scale); }, {no_scale, "invalid CityJSON"});
+  const std::string short_translate =
+      dir.Write("short.city.json", R"({"type": "CityJSON", "version": "2.0",
+        "transform": {"scale": [1, 1, 1], "translate": [0]}, "CityObjects": {}, "vertices": []})");
+  ExpectErrorContaining([&] { ReadCityModel(short_translate); },
+                        {short_translate, "invalid CityJSON"});
+}
+
+// Found by fuzz/citygml_fuzzer: libcitygml segfaulted on an externalObject
+// inside informationSystem; external references are now ignored.
+TEST(FuzzRegressionCityGml, MisplacedExternalObjectIsIgnored) {
+  ScopedTempDir dir;
+  const std::string original = kTum + "DEBY_LOD2_4906970.gml";
+  std::string text = ReadFile(original);
+  const std::string end_system = "</core:informationSystem>";
+  const std::string end_reference = "</core:externalReference>";
+  const size_t a = text.find(end_system);
+  ASSERT_NE(a, std::string::npos);
+  text.erase(a, end_system.size());
+  const size_t b = text.find(end_reference, a);
+  ASSERT_NE(b, std::string::npos);
+  text.insert(b, end_system);
+  const std::string file = dir.Write("nested.gml", text);
+  const CityModel model = ReadCityGml(file);
+  EXPECT_EQ(model.surfaces.size(), ReadCityGml(original).surfaces.size());
+  const std::string unclosed = dir.Write("unclosed.gml", text.substr(0, text.find(end_reference)));
+  ExpectErrorContaining([&] { ReadCityGml(unclosed); }, {unclosed, "malformed"});
+}
+
 }  // namespace
 }  // namespace citymatch
