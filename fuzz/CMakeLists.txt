@@ -48,6 +48,11 @@ endforeach()
 set_target_properties(citygml::citygml PROPERTIES INTERFACE_LINK_LIBRARIES "${_citygml_fixed}")
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(PROJ REQUIRED IMPORTED_TARGET proj)
+# The image checks run the formats' own decoders; zip CRCs use zlib.
+find_package(ZLIB REQUIRED)
+find_package(JPEG REQUIRED)
+find_package(PNG REQUIRED)
+find_package(TIFF REQUIRED)
 
 # UBSan findings stop the run like ASan's (libFuzzer then saves the input).
 set(FUZZ_COMPILE_FLAGS -g -O1 -fno-omit-frame-pointer -fsanitize=fuzzer-no-link,address,undefined
@@ -60,15 +65,20 @@ add_library(fuzz_parsers STATIC
   ${SRC}/core/file_util.cc
   ${SRC}/core/format.cc
   ${SRC}/core/log.cc
+  ${SRC}/core/utf8.cc
   ${SRC}/geometry/camera.cc
   ${SRC}/geometry/polygon.cc
   ${SRC}/geometry/pose_io.cc
   ${SRC}/geometry/rigid3d.cc
   ${SRC}/image/image.cc
+  ${SRC}/image/image_check.cc
+  ${SRC}/image/image_check_tiff_pnm.cc
   ${SRC}/citygml/city_model.cc
   ${SRC}/citygml/citygml_reader.cc
   ${SRC}/citygml/cityjson_reader.cc
   ${SRC}/citygml/crs.cc
+  ${SRC}/citygml/json_input.cc
+  ${SRC}/citygml/xml_guard.cc
   ${SRC}/citygml/texture_coords_io.cc
   ${SRC}/citygml/texture_mapping.cc
   ${SRC}/rendering/renderer.cc
@@ -77,7 +87,7 @@ add_library(fuzz_parsers STATIC
   ${SRC}/datasets/tum_facade.cc)
 target_include_directories(fuzz_parsers PUBLIC ${CITYMATCH_ROOT}/src ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(fuzz_parsers PUBLIC ${OpenCV_LIBS} Eigen3::Eigen nlohmann_json::nlohmann_json
-  Threads::Threads citygml::citygml PkgConfig::PROJ)
+  Threads::Threads citygml::citygml PkgConfig::PROJ ZLIB::ZLIB JPEG::JPEG PNG::PNG TIFF::TIFF)
 target_compile_options(fuzz_parsers PRIVATE ${FUZZ_COMPILE_FLAGS})
 
 # The checkpoint reader (zip and legacy pickle) needs LibTorch's tensors.

@@ -134,6 +134,52 @@ TEST(CommandSynthFrom, TwoPairsThenTheOracleScoresOne) {
   EXPECT_GT(s["auc_center@0.5m"].get<double>(), 0.9999);
 }
 
+// Every file below `dir` with its bytes.
+std::map<std::string, std::string> ReadTree(const std::string& dir) {
+  std::map<std::string, std::string> tree;
+  for (const auto& e : fs::recursive_directory_iterator(dir)) {
+    if (e.is_regular_file()) tree[fs::relative(e.path(), dir).string()] = ReadFile(e.path());
+  }
+  return tree;
+}
+
+// A run that fails after some pairs were rendered (a later facade texture
+// is truncated) leaves the earlier dataset byte-identical.
+TEST(CommandSynthFrom, FailingHalfWayKeepsTheEarlierDataset) {
+  ScopedTempDir tmp;
+  const std::string out = JoinPath(tmp.path(), "S");
+  RunResult r = RunCitymatch("synth --from " + JoinPath(kTum, "pairs.txt") + " --out " + out +
+                             " --max-pairs 1 --seed 1");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const std::map<std::string, std::string> before = ReadTree(out);
+  const TumPair good = ReadTumPairs(JoinPath(out, "pairs.txt")).at(0);
+  // A source dataset: the good pair, then the same view of a truncated copy
+  // of its texture.
+  const std::string src = JoinPath(tmp.path(), "src");
+  const std::string texture = ReadFile(JoinPath(kTum, good.facade_path));
+  WriteFileAtomic(JoinPath(src, good.facade_path), texture);
+  WriteFileAtomic(JoinPath(src, "facade/broken.jpg"), texture.substr(0, 5000));
+  json coords = json::parse(ReadFile(JoinPath(kTum, "texture_coords.json")));
+  coords["broken.jpg"] = coords.at(BaseName(good.facade_path));
+  WriteFileAtomic(JoinPath(src, "texture_coords.json"), coords.dump(1));
+  TumPair broken = good;
+  broken.facade_path = "facade/broken.jpg";
+  broken.image_path = "car/broken.jpg";
+  WriteFileAtomic(JoinPath(src, "pairs.txt"), FormatTumPairs({good, broken}));
+  r = RunCitymatch("synth --from " + JoinPath(src, "pairs.txt") + " --out " + out + " --seed 2");
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_NE(r.output.find("broken.jpg"), std::string::npos) << r.output;
+  EXPECT_TRUE(ReadTree(out) == before) << "the earlier dataset changed";
+  // With the texture repaired the same run replaces the dataset whole.
+  WriteFileAtomic(JoinPath(src, "facade/broken.jpg"), texture);
+  r = RunCitymatch("synth --from " + JoinPath(src, "pairs.txt") + " --out " + out + " --seed 2");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_EQ(ReadTumPairs(JoinPath(out, "pairs.txt")).size(), 2u);
+  for (const auto& [name, bytes] : ReadTree(out)) {
+    EXPECT_EQ(name.find(".staging"), std::string::npos) << name;
+  }
+}
+
 TEST(CommandLocalize, UnlocalizableImageExitsThreeAndWritesNoPose) {
   const std::vector<TumPair> offline = OfflinePairs();
   ASSERT_FALSE(offline.empty());

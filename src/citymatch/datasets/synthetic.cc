@@ -14,6 +14,7 @@
 #include "citymatch/core/file_util.h"
 #include "citymatch/core/log.h"
 #include "citymatch/core/progress.h"
+#include "citymatch/core/staged_dir.h"
 #include "citymatch/datasets/synthetic_internal.h"
 #include "citymatch/datasets/tum_facade.h"
 #include "citymatch/geometry/polygon.h"
@@ -134,6 +135,10 @@ class PairsSynthesizer {
   const std::string& pairs_file_;
   const std::string root_;
   const std::string coords_file_;
+  // Where the output goes until it is complete: a staging folder inside
+  // out_dir, moved into place by Run() only when every pair is written, so
+  // a run that fails half-way leaves an earlier dataset as it was.
+  std::string write_dir_;
   std::vector<TumPair> pairs_;
   std::map<std::string, TexturedFace> coords_;
   nlohmann::json raw_coords_;
@@ -290,13 +295,13 @@ void PairsSynthesizer::AddPair(size_t i) {
 
 void PairsSynthesizer::WriteOutput(const TumPair& pair, const TexturedFace& face, Rendered* r) {
   if (!r->written) {
-    WriteImageRGB(JoinPath(options_.out_dir, r->out_path), r->image);
+    WriteImageRGB(JoinPath(write_dir_, r->out_path), r->image);
     r->written = true;
   }
   if (!copied_textures_.count(pair.facade_path)) {
     // Byte-identical copy: re-encoding would change the texture the GT
     // was rendered from.
-    WriteFileAtomic(JoinPath(options_.out_dir, pair.facade_path),
+    WriteFileAtomic(JoinPath(write_dir_, pair.facade_path),
                     ReadFile(ResolvePath(root_, pair.facade_path)));
     copied_textures_.insert(pair.facade_path);
   }
@@ -317,6 +322,8 @@ bool PairsSynthesizer::NeededAfter(size_t i, const Rendered* r) const {
 }
 
 SynthReport PairsSynthesizer::Run() {
+  StagedDir staged(options_.out_dir);
+  write_dir_ = staged.path();
   Progress progress("synth", static_cast<int>(pairs_.size()));
   for (size_t i = 0; i < pairs_.size(); ++i) {
     if (options_.max_pairs > 0 && report_.written >= options_.max_pairs) break;
@@ -333,9 +340,10 @@ SynthReport PairsSynthesizer::Run() {
                std::to_string(report_.skipped_other) + " for other reasons); " + options_.out_dir +
                " was not written");
   }
-  WriteFileAtomic(JoinPath(options_.out_dir, "texture_coords.json"), out_coords_.dump(2) + "\n");
-  WriteFileAtomic(JoinPath(options_.out_dir, "pairs.txt"),
-                  FormatTumPairs(out_pairs_));  // last: marks completion
+  WriteFileAtomic(JoinPath(write_dir_, "texture_coords.json"), out_coords_.dump(2) + "\n");
+  WriteFileAtomic(JoinPath(write_dir_, "pairs.txt"), FormatTumPairs(out_pairs_));
+  // The image folders replace the earlier ones whole; pairs.txt goes last.
+  staged.Commit({"texture_coords.json", "pairs.txt"});
   LogInfo("synth: wrote " + std::to_string(report_.written) + " pairs to " + options_.out_dir +
           " (" + std::to_string(report_.skipped_coverage) + " skipped for coverage, " +
           std::to_string(report_.skipped_other) + " other)");
