@@ -427,12 +427,13 @@ TEST(Robustness, MalformedFilesAndUnknownCrs) {
 
 // Inputs found by fuzz/cityjson_fuzzer: each must give an Error, not an
 // escaping nlohmann exception or undefined behaviour.
-TEST(FuzzRegressionCityJson, OverflowingNumberIsMalformedJson) {
+TEST(FuzzRegressionCityJson, OverflowingNumberIsAnErrorWithItsLine) {
   ScopedTempDir dir;
   const std::string file =
       dir.Write("overflow.city.json",
                 R"({"type": "CityJSON", "version": "2.0", "vertices": [[1e999, 0, 0]]})");
-  ExpectErrorContaining([&] { ReadCityModel(file); }, {file, "malformed JSON"});
+  ExpectErrorContaining([&] { ReadCityModel(file); },
+                        {file + ":1:", "number 1e999 is out of the range of a double"});
 }
 
 TEST(FuzzRegressionCityJson, TransformWithoutScaleOrShortTranslate) {
@@ -442,12 +443,13 @@ TEST(FuzzRegressionCityJson, TransformWithoutScaleOrShortTranslate) {
   const std::string no_scale =
       dir.Write("no_scale.city.json", R"({"type": "CityJSON", "version": "2.0",
         "transform": {"translate": [0, 0, 0]}, "CityObjects": {}, "vertices": []})");
-  ExpectErrorContaining([&] { ReadCityModel(no_scale); }, {no_scale, "invalid CityJSON"});
+  ExpectErrorContaining([&] { ReadCityModel(no_scale); },
+                        {no_scale, "\"transform\": \"scale\" must be [x, y, z]"});
   const std::string short_translate =
       dir.Write("short.city.json", R"({"type": "CityJSON", "version": "2.0",
         "transform": {"scale": [1, 1, 1], "translate": [0]}, "CityObjects": {}, "vertices": []})");
   ExpectErrorContaining([&] { ReadCityModel(short_translate); },
-                        {short_translate, "invalid CityJSON"});
+                        {short_translate, "\"transform\": \"translate\" must be [x, y, z]"});
 }
 
 // Found by fuzz/citygml_fuzzer: libcitygml segfaulted on an externalObject

@@ -433,10 +433,11 @@ TEST(TumDatasetErrors, MissingImagesAndEntries) {
 
 // The defect fuzz/cityjson_fuzzer found in the CityJSON reader, here too: a
 // number beyond double makes nlohmann throw out_of_range, not parse_error.
-TEST(FuzzRegressionTextureCoords, OverflowingNumberIsMalformedJson) {
+TEST(FuzzRegressionTextureCoords, OverflowingNumberIsAnErrorWithItsLine) {
   ScopedTempDir dir;
   const std::string file = dir.Write("tc.json", "{\"a.jpg\": {\"st\": 1e999}}\n");
-  ExpectErrorContaining([&] { ReadTextureCoords(file); }, {file, "malformed JSON"});
+  ExpectErrorContaining([&] { ReadTextureCoords(file); },
+                        {file + ":1:", "number 1e999 is out of the range of a double"});
 }
 
 }  // namespace
