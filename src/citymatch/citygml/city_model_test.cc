@@ -12,6 +12,7 @@
 #include "citymatch/citygml/texture_coords_io.h"
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
+#include "citymatch/core/test_paths.h"
 #include "citymatch/core/test_util.h"
 #include "citymatch/datasets/synthetic.h"
 #include "citymatch/geometry/polygon.h"
@@ -471,6 +472,27 @@ TEST(FuzzRegressionCityGml, MisplacedExternalObjectIsIgnored) {
   EXPECT_EQ(model.surfaces.size(), ReadCityGml(original).surfaces.size());
   const std::string unclosed = dir.Write("unclosed.gml", text.substr(0, text.find(end_reference)));
   ExpectErrorContaining([&] { ReadCityGml(unclosed); }, {unclosed, "malformed"});
+}
+
+// The fuzzer's input (fuzz/corpus/citygml): an externalReference end tag
+// without its start tag crashed libcitygml. Now an Error (its start tag
+// became "<core:c"), no crash.
+TEST(FuzzRegressionCityGml, StrayExternalReferenceEndTagIsNoCrash) {
+  const std::string file =
+      std::string(TestSourceDir()) + "/fuzz/corpus/citygml/regression_stray_external_end_tag.gml";
+  ASSERT_TRUE(FileExists(file)) << file;
+  EXPECT_NE(ErrorOf([&] { ReadCityGml(file); }), "");
+  // The same stray tags in a valid file are ignored.
+  ScopedTempDir dir;
+  std::string text = ReadFile(kTum + "DEBY_LOD2_4906970.gml");
+  const size_t at = text.find("</core:CityModel>");
+  ASSERT_NE(at, std::string::npos);
+  text.insert(at,
+              "<core:externalObject><core:name>x</core:name></core:externalObject>"
+              "</core:externalReference></bldg:informationSystem>\n");
+  const std::string stray = dir.Write("stray.gml", text);
+  EXPECT_EQ(ReadCityGml(stray).surfaces.size(),
+            ReadCityGml(kTum + "DEBY_LOD2_4906970.gml").surfaces.size());
 }
 
 }  // namespace

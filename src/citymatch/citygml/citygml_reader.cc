@@ -254,6 +254,29 @@ std::string WithoutExternalReferences(std::string text) {
       if (text[i] != '\n') text[i] = ' ';
     }
   }
+  // Stray tags of its parser (an end tag without its start, a child outside
+  // it, any prefix: libcitygml matches local names) reach the same code, so
+  // every remaining start or end tag with one of these local names is
+  // blanked too (found by fuzzing).
+  static const char* const kParts[] = {"externalReference", "externalObject", "informationSystem"};
+  for (size_t lt = text.find('<'); lt != std::string::npos; lt = text.find('<', lt + 1)) {
+    size_t begin = lt + 1;
+    if (begin < text.size() && text[begin] == '/') ++begin;
+    size_t end = begin;
+    while (end < text.size() && !std::isspace(static_cast<unsigned char>(text[end])) &&
+           text[end] != '>' && text[end] != '/' && text[end] != '<') {
+      ++end;
+    }
+    const std::string qname = text.substr(begin, end - begin);
+    const size_t colon = qname.rfind(':');
+    const std::string local = colon == std::string::npos ? qname : qname.substr(colon + 1);
+    if (std::find(std::begin(kParts), std::end(kParts), local) == std::end(kParts)) continue;
+    const size_t gt = text.find('>', end);
+    const size_t stop = gt == std::string::npos ? text.size() : gt + 1;
+    for (size_t i = lt; i < stop; ++i) {
+      if (text[i] != '\n') text[i] = ' ';
+    }
+  }
   return text;
 }
 
