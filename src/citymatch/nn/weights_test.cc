@@ -12,6 +12,7 @@
 
 #include "citymatch/core/error.h"
 #include "citymatch/core/test_paths.h"
+#include "citymatch/core/test_util.h"
 
 namespace citymatch {
 namespace {
@@ -211,15 +212,6 @@ void CopyShared(const std::string& file, const fs::path& to, bool flip) {
     f.seekp(5000);
     f.put(static_cast<char>(c ^ 0x20));
   }
-}
-
-std::string ErrorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
 }
 
 TEST_F(WeightsEnv, ChecksumMismatchIsRefusedUnlessAllowed) {
