@@ -66,7 +66,17 @@ endforeach()
 configure_file(${CMAKE_SOURCE_DIR}/src/citymatch/core/version.h.in
                ${CMAKE_BINARY_DIR}/generated/citymatch/core/version.h)
 
-add_library(citymatch_lib STATIC ${CITYMATCH_SOURCES})
+# BuildId(): the commit (and uncommitted changes) the program is built from,
+# rewritten at every build when it changes.
+set(CITYMATCH_BUILD_ID_SOURCE ${CMAKE_BINARY_DIR}/generated/citymatch/core/build_id.cc)
+set(_build_id_command ${CMAKE_COMMAND} -DSRC=${CMAKE_SOURCE_DIR} -DOUT=${CITYMATCH_BUILD_ID_SOURCE}
+    -P ${CMAKE_SOURCE_DIR}/scripts/cmake/build_id.cmake)
+execute_process(COMMAND ${_build_id_command})
+add_custom_target(citymatch_build_id ALL COMMAND ${_build_id_command}
+                  BYPRODUCTS ${CITYMATCH_BUILD_ID_SOURCE} VERBATIM)
+
+add_library(citymatch_lib STATIC ${CITYMATCH_SOURCES} ${CITYMATCH_BUILD_ID_SOURCE})
+add_dependencies(citymatch_lib citymatch_build_id)
 set_target_properties(citymatch_lib PROPERTIES OUTPUT_NAME citymatch)
 target_include_directories(citymatch_lib PUBLIC ${CMAKE_SOURCE_DIR}/src ${CMAKE_BINARY_DIR}/generated)
 target_link_libraries(citymatch_lib PUBLIC ${OpenCV_LIBS} Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads ${TORCH_LIBRARIES}

@@ -2,6 +2,8 @@
 // EvalOptions and its protocol's options, runs the benchmark through the one
 // runner and prints the table; the error curve and the match pictures are
 // drawn from the result.
+#include <algorithm>
+#include <cstdlib>
 #include <functional>
 #include <iostream>
 #include <memory>
@@ -13,6 +15,7 @@
 #include "citymatch/eval/megadepth_benchmark.h"
 #include "citymatch/eval/output_paths.h"
 #include "citymatch/eval/tum_benchmark.h"
+#include "citymatch/nn/torch_threads.h"
 #include "citymatch/viz/error_curves.h"
 #include "citymatch/viz/pair_pictures.h"
 
@@ -33,7 +36,6 @@ template <typename Options>
 void AddCommonOptions(CLI::App* cmd, Benchmark benchmark, const std::string& data_help,
                       const std::string& resize_help, EvalState<Options>* s) {
   EvalOptions& o = s->options;
-  o.cache_dir = DefaultFeatureCacheDir();
   cmd->add_option("--data", o.data_dir, data_help)->required();
   cmd->add_option("--method", o.method, "method name (see `citymatch methods`)")->required();
   cmd->add_option("--out", s->out,
@@ -42,12 +44,17 @@ void AddCommonOptions(CLI::App* cmd, Benchmark benchmark, const std::string& dat
   cmd->add_option("--max-pairs", o.max_pairs, "evaluate only the first N pairs (0: all)")
       ->check(AtLeast(0))
       ->capture_default_str();
-  cmd->add_option("--jobs", o.jobs, "pairs evaluated in parallel, >= 1 (default: all cores)")
+  cmd->add_option("--jobs", o.jobs,
+                  "pairs evaluated in parallel, >= 1; jobs x --threads never exceed the cores "
+                  "(default: 1 for networks, else one per core)")
       ->check(AtLeast(1));
   cmd->add_flag("--overwrite", o.overwrite,
-                "recompute every pair and replace results of another configuration in --out");
+                "recompute every pair and cached value; replace results of another "
+                "configuration in --out");
   cmd->add_option("--cache-dir", o.cache_dir,
-                  "feature/match cache (default ~/.cache/citymatch/features; '' disables)");
+                  "a shared feature/match cache (opt-in; default: inside --out; its entries "
+                  "from other runs are reported as not measured)");
+  cmd->add_flag("--no-cache", o.no_cache, "keep features in memory only (nothing cached on disk)");
   cmd->add_option("--viz", o.viz_pairs, "write match pictures of the first N pairs to OUT/viz")
       ->check(AtLeast(0));
   AddSetOption(cmd, &s->sets);
@@ -67,6 +74,12 @@ int RunEvalCommand(Benchmark benchmark, EvalState<Options> s,
   Options& o = s.options;
   o.method_settings = ParseSets(s.sets);
   o.out_dir = s.out.empty() ? DefaultResultDir(benchmark, o.method) : s.out;
+  // The global --threads (or $CITYMATCH_TORCH_THREADS) is the threads per job.
+  o.threads = TorchThreadsFlag();
+  if (o.threads == 0) {
+    if (const char* env = std::getenv("CITYMATCH_TORCH_THREADS"))
+      o.threads = std::max(0, std::atoi(env));
+  }
   // The plot and the pictures are committed with summary.json and
   // pairs.jsonl: a run that fails leaves all of the earlier ones.
   o.write_extra = [](const EvalResult& r, const std::string& dir) {

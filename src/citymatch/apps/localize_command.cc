@@ -7,6 +7,7 @@
 
 #include "citymatch/apps/commands.h"
 #include "citymatch/core/error.h"
+#include "citymatch/core/file_util.h"
 #include "citymatch/eval/text_table.h"
 #include "citymatch/eval/tum_benchmark.h"
 #include "citymatch/geometry/pose_prior.h"
@@ -22,6 +23,7 @@ struct LocalizeState {
   std::string prior_pose;
   bool radius_given = false;
   std::vector<std::string> sets;
+  std::string cache_dir;  // --cache-dir: a shared texture feature cache (opt-in)
   // Trajectory mode (--priors).
   TrajectoryOptions trajectory;
   std::vector<double> prior_sigma, prior_noise;
@@ -102,7 +104,8 @@ int RunTrajectory(const LocalizeOptions& lo, LocalizeState* s) {
   TrajectoryOptions& t = s->trajectory;
   t.base = lo;
   t.base.viz_file.clear();
-  t.base.feature_cache_dir = DefaultFeatureCacheDir();
+  // Texture features: in the results folder unless a shared cache is named.
+  t.base.feature_cache_dir = s->cache_dir.empty() ? JoinPath(s->out, "cache") : s->cache_dir;
   t.out_dir = s->out;
   t.viz = s->viz->count() > 0;
   if (!s->prior_sigma.empty()) {
@@ -148,7 +151,7 @@ int RunLocalize(LocalizeOptions lo, LocalizeState* state) {
     lo.prior_position = Eigen::Vector3d(s.prior[0], s.prior[1], s.prior[2]);
   }
   if (!s.prior_pose.empty()) ApplyPosePrior(ReadPosePrior(s.prior_pose), s.radius_given, &lo);
-  lo.feature_cache_dir = DefaultFeatureCacheDir();
+  lo.feature_cache_dir = s.cache_dir;  // empty: memory only
   const LocalizeResult r = Localize(lo);
   std::cout << r.ToJson().dump(2) << "\n";
   if (!r.success) {
@@ -254,6 +257,9 @@ void AddLocalizeCommand(CLI::App* app, CommandList* commands) {
                            "estimate and the model's edges at both. --priors: a switch, one "
                            "PNG per image in OUT/viz/")
                ->expected(0, 1);
+  cmd->add_option("--cache-dir", s->cache_dir,
+                  "shared texture feature cache (opt-in; default: OUT/cache with --priors, "
+                  "memory only for one image)");
   AddSetOption(cmd, &s->sets);
   commands->push_back({cmd, [s] { return RunLocalize(s->options, s.get()); }});
 }

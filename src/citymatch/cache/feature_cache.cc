@@ -2,19 +2,24 @@
 
 #include <cstdlib>
 #include <cstring>
+#include <opencv2/core/version.hpp>
 
+#include "citymatch/cache/work_ledger.h"
+#include "citymatch/core/build_id.h"
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
 #include "citymatch/core/hash.h"
 #include "citymatch/core/log.h"
 #include "citymatch/core/timer.h"
+#include "citymatch/core/version.h"
 #include "citymatch/image/image.h"
+#include "citymatch/nn/torch_threads.h"
 
 namespace citymatch {
 
 namespace {
 
-constexpr char kMagic[8] = {'C', 'M', 'F', 'E', 'A', 'T', '1', '\0'};
+constexpr char kMagic[8] = {'C', 'M', 'F', 'E', 'A', 'T', '2', '\0'};
 
 template <typename T>
 void Put(std::string* s, const T& v) {
@@ -37,6 +42,13 @@ class Reader {
     pos_ += n;
     return true;
   }
+  bool GetString(std::string* out) {
+    uint32_t n = 0;
+    if (!Get(&n) || n > s_.size() - pos_) return false;
+    out->assign(s_.data() + pos_, n);
+    pos_ += n;
+    return true;
+  }
   size_t pos() const { return pos_; }
 
  private:
@@ -44,9 +56,29 @@ class Reader {
   size_t pos_ = 0;
 };
 
+void PutString(std::string* s, const std::string& v) {
+  const uint32_t n = static_cast<uint32_t>(v.size());
+  Put(s, n);
+  s->append(v);
+}
+
 }  // namespace
 
-std::string EncodeFeatures(const Features& f, double extract_seconds) {
+std::string CacheKeyParts::ToString() const {
+  return "schema=" + std::to_string(schema) + "|program=" + program + "|opencv=" + opencv +
+         "|torch=" + torch;
+}
+
+CacheKeyParts CurrentCacheKeyParts() {
+  CacheKeyParts p;
+  p.schema = kFeatureCacheSchema;
+  p.program = std::string(CITYMATCH_VERSION) + "+" + BuildId();
+  p.opencv = CV_VERSION;
+  p.torch = TorchVersion();
+  return p;
+}
+
+std::string EncodeFeatures(const Features& f, double extract_seconds, const std::string& producer) {
   std::string payload;
   const uint64_t n = f.keypoints.size();
   Put(&payload, n);
@@ -72,6 +104,7 @@ std::string EncodeFeatures(const Features& f, double extract_seconds) {
   Put(&payload, h);
   Put(&payload, f.scale_x);
   Put(&payload, f.scale_y);
+  PutString(&payload, producer);
   Put(&payload, extract_seconds);
   std::string out(kMagic, sizeof(kMagic));
   out += payload;
@@ -79,7 +112,8 @@ std::string EncodeFeatures(const Features& f, double extract_seconds) {
   return out;
 }
 
-bool DecodeFeatures(const std::string& bytes, Features* f, double* extract_seconds) {
+bool DecodeFeatures(const std::string& bytes, Features* f, double* extract_seconds,
+                    std::string* producer) {
   if (bytes.size() < sizeof(kMagic) + 16) return false;
   if (std::memcmp(bytes.data(), kMagic, sizeof(kMagic)) != 0) return false;
   const std::string payload = bytes.substr(sizeof(kMagic), bytes.size() - sizeof(kMagic) - 16);
@@ -112,11 +146,15 @@ bool DecodeFeatures(const std::string& bytes, Features* f, double* extract_secon
   }
   uint8_t binary;
   int32_t w, h;
+  std::string who;
+  double seconds = 0.0;
   if (!r.Get(&binary) || !r.Get(&w) || !r.Get(&h) || !r.Get(&out.scale_x) || !r.Get(&out.scale_y) ||
-      !r.Get(extract_seconds)) {
+      !r.GetString(&who) || !r.Get(&seconds)) {
     return false;
   }
-  if (r.pos() != payload.size()) return false;
+  if (r.pos() != payload.size() || !(seconds >= 0.0)) return false;
+  *extract_seconds = seconds;
+  if (producer) *producer = who;
   out.binary = binary != 0;
   out.image_width = w;
   out.image_height = h;
@@ -124,9 +162,33 @@ bool DecodeFeatures(const std::string& bytes, Features* f, double* extract_secon
   return true;
 }
 
+FeatureCache::FeatureCache(FeatureCacheOptions options, std::string method_config)
+    : options_(std::move(options)), method_config_(std::move(method_config)) {
+  key_prefix_ = options_.key_parts.ToString() + "|" + method_config_;
+  if (!options_.dir.empty()) CreateDirectories(options_.dir);
+}
+
+namespace {
+FeatureCacheOptions OptionsWithDir(std::string dir) {
+  FeatureCacheOptions o;
+  o.dir = std::move(dir);
+  return o;
+}
+}  // namespace
+
 FeatureCache::FeatureCache(std::string dir, std::string method_config)
-    : dir_(std::move(dir)), method_config_(std::move(method_config)) {
-  if (!dir_.empty()) CreateDirectories(dir_);
+    : FeatureCache(OptionsWithDir(std::move(dir)), std::move(method_config)) {}
+
+void FeatureCache::Note(bool extract, const std::string& key, double seconds,
+                        const std::string& producer) const {
+  WorkLedger* ledger = CurrentWorkLedger();
+  if (!ledger) return;
+  const WorkLedger::Kind kind = extract ? WorkLedger::Kind::kExtract : WorkLedger::Kind::kMatch;
+  if (producer == options_.producer) {
+    ledger->Add(kind, key, seconds);
+  } else {
+    ledger->AddElsewhere(kind, key, producer.empty() ? "an unnamed run" : producer);
+  }
 }
 
 std::shared_ptr<const FeatureCache::Entry> FeatureCache::Get(const std::string& image_path,
@@ -146,50 +208,62 @@ std::shared_ptr<const FeatureCache::Entry> FeatureCache::Get(const std::string& 
       owner = true;
     }
   }
-  if (!owner) return future.get();
+  if (!owner) {
+    std::shared_ptr<const Entry> entry = future.get();
+    Note(true, entry->key, entry->extract_seconds, entry->producer);
+    return entry;
+  }
   try {
+    // The content key, also without a disk cache: a pair's ledger names the
+    // same work whether or not it was cached.
+    const std::string key = HashHex(key_prefix_ + "|" + HashHex(ReadFile(image_path)));
     std::string disk_path;
-    std::string entry_key;
-    if (!dir_.empty()) {
-      const std::string key = HashHex(method_config_ + "|" + HashHex(ReadFile(image_path)));
-      disk_path = JoinPath(dir_, key + ".feat");
-      entry_key = key;
-      if (FileExists(disk_path)) {
+    if (!options_.dir.empty()) {
+      disk_path = JoinPath(options_.dir, key + ".feat");
+      if (options_.read && FileExists(disk_path)) {
         auto entry = std::make_shared<Entry>();
-        entry->key = entry_key;
-        if (DecodeFeatures(ReadFile(disk_path), &entry->features, &entry->extract_seconds)) {
+        entry->key = key;
+        if (DecodeFeatures(ReadFile(disk_path), &entry->features, &entry->extract_seconds,
+                           &entry->producer)) {
           ++disk_hits_;
           promise.set_value(entry);
-          return future.get();
+          Note(true, entry->key, entry->extract_seconds, entry->producer);
+          return entry;
         }
         LogWarning(disk_path + ": corrupt feature cache entry, extracting again");
       }
     }
     auto entry = std::make_shared<Entry>();
-    entry->key = entry_key;
+    entry->key = key;
+    entry->producer = options_.producer;
     const cv::Mat rgb = load();
     Timer timer;
     entry->features = method.Extract(rgb);
     entry->extract_seconds = timer.ElapsedSeconds();
     ++extractions_;
     if (!disk_path.empty()) {
-      WriteFileAtomic(disk_path, EncodeFeatures(entry->features, entry->extract_seconds));
+      WriteFileAtomic(disk_path,
+                      EncodeFeatures(entry->features, entry->extract_seconds, entry->producer));
     }
     promise.set_value(entry);
+    Note(true, entry->key, entry->extract_seconds, entry->producer);
+    return entry;
   } catch (...) {
     promise.set_exception(std::current_exception());
     // Forget the failed entry so nobody waits on it again.
-    std::lock_guard<std::mutex> lock(mutex_);
-    entries_.erase(image_path);
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      entries_.erase(image_path);
+    }
+    throw;
   }
-  return future.get();
 }
 
 namespace {
-constexpr char kMatchMagic[8] = {'C', 'M', 'M', 'A', 'T', 'C', '1', '\0'};
+constexpr char kMatchMagic[8] = {'C', 'M', 'M', 'A', 'T', 'C', '2', '\0'};
 }  // namespace
 
-std::string EncodeMatches(const Matches& m, double seconds) {
+std::string EncodeMatches(const Matches& m, double seconds, const std::string& producer) {
   std::string payload;
   const uint64_t n = m.size();
   Put(&payload, n);
@@ -199,6 +273,7 @@ std::string EncodeMatches(const Matches& m, double seconds) {
     Put(&payload, i1);
     Put(&payload, x.score);
   }
+  PutString(&payload, producer);
   Put(&payload, seconds);
   std::string out(kMatchMagic, sizeof(kMatchMagic));
   out += payload;
@@ -206,7 +281,7 @@ std::string EncodeMatches(const Matches& m, double seconds) {
   return out;
 }
 
-bool DecodeMatches(const std::string& bytes, Matches* m, double* seconds) {
+bool DecodeMatches(const std::string& bytes, Matches* m, double* seconds, std::string* producer) {
   if (bytes.size() < sizeof(kMatchMagic) + 16) return false;
   if (std::memcmp(bytes.data(), kMatchMagic, sizeof(kMatchMagic)) != 0) return false;
   const std::string payload =
@@ -222,7 +297,11 @@ bool DecodeMatches(const std::string& bytes, Matches* m, double* seconds) {
     x.i0 = i0;
     x.i1 = i1;
   }
-  if (!r.Get(seconds) || r.pos() != payload.size()) return false;
+  std::string who;
+  double t = 0.0;
+  if (!r.GetString(&who) || !r.Get(&t) || r.pos() != payload.size() || !(t >= 0.0)) return false;
+  *seconds = t;
+  if (producer) *producer = who;
   *m = std::move(out);
   return true;
 }
@@ -230,24 +309,29 @@ bool DecodeMatches(const std::string& bytes, Matches* m, double* seconds) {
 std::shared_ptr<const FeatureCache::MatchEntry> FeatureCache::GetMatches(const Entry& f0,
                                                                          const Entry& f1,
                                                                          const Method& method) {
-  std::string disk_path;
-  if (!dir_.empty() && !f0.key.empty() && !f1.key.empty()) {
-    disk_path = JoinPath(dir_, HashHex(method_config_ + "|" + f0.key + "|" + f1.key) + ".match");
-    if (FileExists(disk_path)) {
-      auto entry = std::make_shared<MatchEntry>();
-      if (DecodeMatches(ReadFile(disk_path), &entry->matches, &entry->match_seconds)) {
-        return entry;
-      }
-      LogWarning(disk_path + ": corrupt match cache entry, matching again");
+  const std::string key = HashHex(key_prefix_ + "|" + f0.key + "|" + f1.key);
+  const std::string disk_path =
+      options_.dir.empty() ? std::string() : JoinPath(options_.dir, key + ".match");
+  if (!disk_path.empty() && options_.read && FileExists(disk_path)) {
+    auto entry = std::make_shared<MatchEntry>();
+    if (DecodeMatches(ReadFile(disk_path), &entry->matches, &entry->match_seconds,
+                      &entry->producer)) {
+      ++match_disk_hits_;
+      Note(false, key, entry->match_seconds, entry->producer);
+      return entry;
     }
+    LogWarning(disk_path + ": corrupt match cache entry, matching again");
   }
   auto entry = std::make_shared<MatchEntry>();
+  entry->producer = options_.producer;
   Timer timer;
   entry->matches = method.MatchFeatures(f0.features, f1.features);
   entry->match_seconds = timer.ElapsedSeconds();
   if (!disk_path.empty()) {
-    WriteFileAtomic(disk_path, EncodeMatches(entry->matches, entry->match_seconds));
+    WriteFileAtomic(disk_path,
+                    EncodeMatches(entry->matches, entry->match_seconds, entry->producer));
   }
+  Note(false, key, entry->match_seconds, entry->producer);
   return entry;
 }
 
@@ -261,6 +345,10 @@ PairMatches MatchImagePair(const Method& method, FeatureCache& cache, const std:
     pm = method.MatchPair(rgb0, rgb1, gt);
     if (pm.match_seconds == 0.0 && pm.extract_seconds == 0.0) {
       pm.match_seconds = timer.ElapsedSeconds();
+    }
+    // A dense method's work belongs to its pair alone.
+    if (WorkLedger* ledger = CurrentWorkLedger()) {
+      ledger->AddOwn(pm.extract_seconds + pm.match_seconds);
     }
     pm.width0 = rgb0.cols;
     pm.height0 = rgb0.rows;
@@ -287,17 +375,6 @@ PairMatches MatchImagePair(const Method& method, FeatureCache& cache, const std:
   pm.width1 = f1->features.image_width;
   pm.height1 = f1->features.image_height;
   return pm;
-}
-
-std::string DefaultFeatureCacheDir() {
-  if (const char* env = std::getenv("CITYMATCH_CACHE")) return JoinPath(env, "features");
-  if (const char* xdg = std::getenv("XDG_CACHE_HOME")) {
-    return JoinPath(JoinPath(xdg, "citymatch"), "features");
-  }
-  if (const char* home = std::getenv("HOME")) {
-    return JoinPath(JoinPath(JoinPath(home, ".cache"), "citymatch"), "features");
-  }
-  return "";
 }
 
 }  // namespace citymatch

@@ -5,7 +5,9 @@
 #include <atomic>
 #include <filesystem>
 
+#include "citymatch/cache/work_ledger.h"
 #include "citymatch/core/file_util.h"
+#include "citymatch/core/version.h"
 
 namespace citymatch {
 namespace {
@@ -45,6 +47,32 @@ TEST(FeatureCodec, RoundTripAndCorruptionDetected) {
   }
   EXPECT_FALSE(DecodeFeatures(bytes.substr(0, bytes.size() - 3), &g, &secs));
   EXPECT_FALSE(DecodeFeatures("garbage", &g, &secs));
+  // The producer travels with the entry.
+  std::string who;
+  ASSERT_TRUE(DecodeFeatures(EncodeFeatures(f, 0.25, "run A"), &g, &secs, &who));
+  EXPECT_EQ(who, "run A");
+  EXPECT_EQ(secs, 0.25);
+  Matches m = {{0, 1, 0.5f}, {1, 0, 0.25f}};
+  Matches m2;
+  ASSERT_TRUE(DecodeMatches(EncodeMatches(m, 0.125, "run B"), &m2, &secs, &who));
+  EXPECT_EQ(who, "run B");
+  EXPECT_EQ(secs, 0.125);
+  ASSERT_EQ(m2.size(), 2u);
+  EXPECT_EQ(m2[1].i0, 1);
+  // A negative time is not a time.
+  EXPECT_FALSE(DecodeFeatures(EncodeFeatures(f, -1.0), &g, &secs));
+}
+
+TEST(CacheKeyParts, NameEveryPart) {
+  const CacheKeyParts p = CurrentCacheKeyParts();
+  EXPECT_EQ(p.schema, kFeatureCacheSchema);
+  EXPECT_NE(p.program.find(CITYMATCH_VERSION), std::string::npos) << p.program;
+  EXPECT_FALSE(p.opencv.empty());
+  EXPECT_FALSE(p.torch.empty());
+  const std::string s = p.ToString();
+  for (const std::string& part : {p.program, p.opencv, p.torch}) {
+    EXPECT_NE(s.find(part), std::string::npos) << s;
+  }
 }
 
 // One keypoint at (image width, 0); counts its calls.
@@ -111,6 +139,132 @@ TEST(FeatureCache, ExtractsOncePerImageAndRecoversFromCorruptEntries) {
     cache.Get(img, load, method);
     EXPECT_EQ(calls, 4);
   }
+}
+
+// Each part of the key (schema, program, OpenCV, LibTorch versions) makes a
+// warm cache miss when it changes; the same parts hit.
+TEST(FeatureCache, AnyKeyPartChangedRecomputes) {
+  const std::string dir = FreshDir("keyparts");
+  const std::string img = FreshDir("keyparts_img") + ".bin";
+  WriteFileAtomic(img, "image bytes");
+  std::atomic<int> calls{0};
+  const Method method("counting", std::make_unique<CountingExtractor>(&calls),
+                      std::make_unique<NoMatcher>());
+  auto load = [] { return cv::Mat(4, 7, CV_8UC3, cv::Scalar(1, 2, 3)); };
+  auto run = [&](const CacheKeyParts& parts) {
+    FeatureCacheOptions o;
+    o.dir = dir;
+    o.key_parts = parts;
+    FeatureCache cache(o, "counting|cfg");
+    const auto f = cache.Get(img, load, method);
+    cache.GetMatches(*f, *f, method);
+    return std::make_pair(cache.disk_hits(), cache.match_disk_hits());
+  };
+  const CacheKeyParts base = CurrentCacheKeyParts();
+  EXPECT_EQ(run(base), std::make_pair(0, 0));
+  EXPECT_EQ(calls, 1);
+  EXPECT_EQ(run(base), std::make_pair(1, 1));  // warm: nothing recomputed
+  EXPECT_EQ(calls, 1);
+  CacheKeyParts schema = base;
+  schema.schema = base.schema + 1;
+  CacheKeyParts program = base;
+  program.program = base.program + "-next";
+  CacheKeyParts opencv = base;
+  opencv.opencv = "4.99.0";
+  CacheKeyParts torch = base;
+  torch.torch = "9.9.9";
+  int expected = 1;
+  for (const CacheKeyParts& changed : {schema, program, opencv, torch}) {
+    EXPECT_EQ(run(changed), std::make_pair(0, 0)) << changed.ToString();
+    EXPECT_EQ(calls, ++expected) << changed.ToString();
+  }
+  EXPECT_EQ(run(base), std::make_pair(1, 1));
+  EXPECT_EQ(calls, expected);
+}
+
+// Reading off (--overwrite) recomputes and replaces the entry.
+TEST(FeatureCache, OverwriteDoesNotRead) {
+  const std::string dir = FreshDir("noread");
+  const std::string img = FreshDir("noread_img") + ".bin";
+  WriteFileAtomic(img, "image bytes");
+  std::atomic<int> calls{0};
+  const Method method("counting", std::make_unique<CountingExtractor>(&calls),
+                      std::make_unique<NoMatcher>());
+  auto load = [] { return cv::Mat(4, 7, CV_8UC3, cv::Scalar(1, 2, 3)); };
+  FeatureCacheOptions o;
+  o.dir = dir;
+  { FeatureCache(o, "c").Get(img, load, method); }
+  o.read = false;
+  {
+    FeatureCache cache(o, "c");
+    cache.Get(img, load, method);
+    EXPECT_EQ(cache.disk_hits(), 0);
+  }
+  EXPECT_EQ(calls, 2);
+}
+
+// Within a ledger scope: work this producer did is measured, work of
+// another producer's entries is not, shared work keeps one key.
+TEST(FeatureCache, NotesWorkInTheLedger) {
+  const std::string dir = FreshDir("ledger");
+  const std::string img0 = FreshDir("ledger_img0") + ".bin";
+  const std::string img1 = FreshDir("ledger_img1") + ".bin";
+  WriteFileAtomic(img0, "image 0");
+  WriteFileAtomic(img1, "image 1");
+  std::atomic<int> calls{0};
+  const Method method("counting", std::make_unique<CountingExtractor>(&calls),
+                      std::make_unique<NoMatcher>());
+  auto load = [] { return cv::Mat(4, 7, CV_8UC3, cv::Scalar(1, 2, 3)); };
+  FeatureCacheOptions o;
+  o.dir = dir;
+  o.producer = "run A";
+  nlohmann::json a0, a1;
+  {
+    FeatureCache cache(o, "c");
+    WorkLedger l0, l1;
+    {
+      const WorkLedgerScope scope(&l0);
+      const auto f0 = cache.Get(img0, load, method);
+      const auto f1 = cache.Get(img1, load, method);
+      cache.GetMatches(*f0, *f1, method);
+    }
+    {
+      const WorkLedgerScope scope(&l1);  // a second pair sharing image 0
+      cache.Get(img0, load, method);
+    }
+    EXPECT_EQ(CurrentWorkLedger(), nullptr);
+    a0 = l0.ToJson();
+    a1 = l1.ToJson();
+  }
+  EXPECT_EQ(a0["extract"].size(), 2u);
+  EXPECT_EQ(a0["match"].size(), 1u);
+  EXPECT_TRUE(a0["elsewhere"].empty());
+  ASSERT_EQ(a1["extract"].size(), 1u);
+  EXPECT_TRUE(a0["extract"].contains(a1["extract"].begin().key()));
+  const WorkTotals t = SumWork({a0, a1});
+  EXPECT_EQ(t.extract_items, 2);  // image 0 once
+  EXPECT_EQ(t.match_items, 1);
+  EXPECT_EQ(t.pairs_not_measured, 0);
+
+  // Another run on the same cache: everything from elsewhere.
+  o.producer = "run B";
+  FeatureCache cache(o, "c");
+  WorkLedger l;
+  {
+    const WorkLedgerScope scope(&l);
+    const auto f0 = cache.Get(img0, load, method);
+    const auto f1 = cache.Get(img1, load, method);
+    cache.GetMatches(*f0, *f1, method);
+  }
+  EXPECT_EQ(calls, 2);
+  const nlohmann::json b = l.ToJson();
+  for (const char* kind : {"extract", "match"}) {
+    for (const auto& item : b[kind].items()) EXPECT_TRUE(item.value().is_null()) << kind;
+  }
+  EXPECT_EQ(b["elsewhere"], nlohmann::json::array({"run A"}));
+  const WorkTotals tb = SumWork({b});
+  EXPECT_EQ(tb.pairs_not_measured, 1);
+  EXPECT_EQ(tb.elsewhere, std::vector<std::string>{"run A"});
 }
 
 }  // namespace

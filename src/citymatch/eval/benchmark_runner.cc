@@ -1,11 +1,20 @@
 #include "citymatch/eval/benchmark_runner.h"
 
+#include <atomic>
+#include <filesystem>
+
+#include "citymatch/cache/work_ledger.h"
+#include "citymatch/core/build_id.h"
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
 #include "citymatch/core/hash.h"
+#include "citymatch/core/machine.h"
+#include "citymatch/core/timer.h"
 #include "citymatch/eval/eval_outputs.h"
 #include "citymatch/eval/metrics.h"
 #include "citymatch/eval/record_util.h"
+#include "citymatch/eval/run_timing.h"
+#include "citymatch/nn/torch_threads.h"
 #include "citymatch/nn/weights.h"
 
 namespace citymatch {
@@ -13,8 +22,7 @@ namespace {
 
 // The fields every summary.json has, beside the protocol's.
 void AddCommonFields(const EvalOptions& options, const MethodOptions& method_options,
-                     const std::vector<nlohmann::json>& records, Benchmark benchmark,
-                     nlohmann::json* summary) {
+                     Benchmark benchmark, nlohmann::json* summary) {
   nlohmann::json& s = *summary;
   s["method"] = options.method;
   s["benchmark"] = BenchmarkName(benchmark);
@@ -26,18 +34,13 @@ void AddCommonFields(const EvalOptions& options, const MethodOptions& method_opt
   s["max_keypoints"] = method_options.max_keypoints;
   if (!method_options.settings.empty()) s["settings"] = method_options.settings;
   s["method_config"] = ResolvedMethodSettings(options.method, method_options);
-  std::vector<double> te, tm;
-  for (const nlohmann::json& r : records) {
-    te.push_back(NumberOr(r, "time_extract_s", 0.0));
-    tm.push_back(NumberOr(r, "time_match_s", 0.0));
-  }
-  s["time_extract_per_pair_s"] = Mean(te);
-  s["time_match_per_pair_s"] = Mean(tm);
 }
 
 // "name=hash" of every input file, after the pair's own description.
 std::string PairInputKey(const Protocol& protocol, int index, FileHashCache* hashes) {
-  std::string key = protocol.PairKey(index);
+  // The program that computed a record is part of its key: a rebuilt
+  // program recomputes instead of reusing.
+  std::string key = protocol.PairKey(index) + "\nprogram=" + CurrentCacheKeyParts().ToString();
   for (const std::string& f : protocol.PairInputFiles(index)) key += "\n" + f + "=" + hashes->Of(f);
   return HashHex(key);
 }
@@ -74,6 +77,10 @@ void CheckEvalOptions(const EvalOptions& options) {
   if (options.max_pairs < 0) ThrowError("--max-pairs must be >= 0 (0: all)");
   if (options.viz_pairs < 0) ThrowError("--viz must be >= 0");
   if (options.jobs < 0) ThrowError("--jobs must be >= 1");
+  if (options.threads < 0) ThrowError("--threads must be >= 1");
+  if (options.no_cache && !options.cache_dir.empty()) {
+    ThrowError("give --cache-dir or --no-cache, not both");
+  }
 }
 
 MethodOptions EvalMethodOptions(const EvalOptions& options, Benchmark benchmark) {
@@ -92,16 +99,40 @@ EvalResult RunEval(const Protocol& protocol, const EvalOptions& options) {
   protocol.CheckMethod(*method);
   const std::string method_config = MethodConfigString(options.method, method_options);
 
-  // Images recur across pairs (a texture, a sequence's reference image):
-  // their features are extracted once, and kept on disk across runs when a
-  // cache folder is set.
-  FeatureCache cache(options.cache_dir, method_config);
-  const MatchContext matcher(*method, cache);
-
   const nlohmann::json run_config = RunConfigJson(BenchmarkName(benchmark), options.method,
                                                   method_config, protocol.RecordConfig());
   const bool replaces_other =
       !options.out_dir.empty() && CheckOutputDir(options.out_dir, run_config, options.overwrite);
+  const std::string config_key = RunConfigKey(run_config);
+
+  // Images recur across pairs (a texture, a sequence's reference image):
+  // their features are extracted once, and kept on disk in the output
+  // folder (or a shared cache) across runs.
+  FeatureCacheOptions cache_options;
+  if (!options.out_dir.empty()) {
+    std::error_code ec;
+    const std::filesystem::path abs = std::filesystem::absolute(options.out_dir, ec);
+    cache_options.producer =
+        (ec ? options.out_dir : abs.lexically_normal().string()) + " (" + config_key + ")";
+  }
+  if (!options.no_cache) {
+    cache_options.dir =
+        !options.cache_dir.empty() ? options.cache_dir
+        : options.out_dir.empty()
+            ? std::string()
+            : JoinPath(JoinPath(JoinPath(options.out_dir, "records"), config_key), "cache");
+  }
+  cache_options.read = !options.overwrite;
+  FeatureCache cache(cache_options, method_config);
+  const MatchContext matcher(*method, cache);
+
+  RunTimingFacts facts;
+  facts.threads =
+      ResolveRunThreads(options.jobs, options.threads, CpuCores(),
+                        !MethodWeights(options.method, method_options.settings).empty());
+  const ScopedRunThreads run_threads(facts.threads.threads);
+  std::atomic<int> observed_threads{0};
+
   FileHashCache hashes;
   PairRunnerOptions runner;
   runner.label = "eval " + BenchmarkName(benchmark) + " " + options.method;
@@ -109,14 +140,30 @@ EvalResult RunEval(const Protocol& protocol, const EvalOptions& options) {
   // RunConfigKey hashes the same string: records/<key>/ is this run's.
   runner.config = BenchmarkName(benchmark) + "|" + method_config + "|" + protocol.RecordConfig();
   runner.input_key = [&](int i) { return PairInputKey(protocol, i, &hashes); };
-  runner.jobs = options.jobs;
+  runner.jobs = facts.threads.jobs;
   runner.overwrite = options.overwrite;
   runner.progress = options.progress;
   const std::vector<nlohmann::json> records = RunPairs(
-      protocol.NumPairs(), [&](int i) { return protocol.EvaluatePair(i, matcher); }, runner);
+      protocol.NumPairs(),
+      [&](int i) {
+        int seen = TorchThreads();
+        int prev = observed_threads.load();
+        while (seen > prev && !observed_threads.compare_exchange_weak(prev, seen)) {
+        }
+        WorkLedger ledger;
+        const WorkLedgerScope scope(&ledger);
+        const Timer wall;
+        nlohmann::json rec = protocol.EvaluatePair(i, matcher);
+        rec["work"] = ledger.ToJson();
+        rec["time_wall_s"] = wall.ElapsedSeconds();
+        return rec;
+      },
+      runner, &facts.stats);
+  facts.torch_threads_observed = observed_threads.load();
 
   ProtocolSummary s = protocol.Summarize(records);
-  AddCommonFields(options, method_options, records, benchmark, &s.summary);
+  AddCommonFields(options, method_options, benchmark, &s.summary);
+  AddTimingFields(records, facts, &s.summary);
   EvalResult result;
   result.summary = std::move(s.summary);
   result.summary["run_config"] = run_config;

@@ -27,9 +27,20 @@ struct EvalOptions {
   int max_keypoints = -1;  // -1: the protocol's budget (HPatches 1024, else 2048)
   int max_pairs = 0;       // evaluate only the first N pairs (0: all)
   std::string out_dir;     // empty: write nothing, no resume
-  int jobs = 0;            // pairs in parallel; <= 0: all cores (the CLI asks for >= 1)
-  bool overwrite = false;  // recompute, and replace results of another configuration in out_dir
-  std::string cache_dir;   // on-disk feature/match cache; empty: memory only
+  // Pairs in parallel and LibTorch/OpenCV threads per pair; 0: chosen so
+  // that jobs x threads = the cores (ResolveRunThreads in run_timing.h).
+  int jobs = 0;
+  int threads = 0;
+  // Recompute every pair and every cached value, and replace results of
+  // another configuration in out_dir.
+  bool overwrite = false;
+  // The feature/match cache lives in the output folder
+  // (OUT/records/<config>/cache), so a resumed run reuses exactly what this
+  // output computed. `cache_dir` names a shared cache instead (opt-in: its
+  // entries from other runs count as not measured here); `no_cache` keeps
+  // features in memory only. Without out_dir: cache_dir or memory.
+  std::string cache_dir;
+  bool no_cache = false;
   bool progress = true;
   int viz_pairs = 0;  // match pictures of the first N pairs (EvalResult::pictures)
   // Writes what else belongs to the result (plots, match pictures) into the

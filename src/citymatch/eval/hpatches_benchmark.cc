@@ -96,9 +96,6 @@ json EvaluateHPatchesPair(const PairMatches& pm, const Eigen::Matrix3d& query_fr
     ransac[FormatThreshold(th)] = t;
   }
   rec["ransac"] = ransac;
-  rec["time_extract_s"] = pm.extract_seconds;
-  rec["time_match_s"] = pm.match_seconds;
-  rec["time_s"] = pm.extract_seconds + pm.match_seconds;
   return rec;
 }
 
@@ -133,14 +130,13 @@ json SummarizeHPatches(const std::vector<json>& records, const std::vector<doubl
   json s = json::object();
   s["num_pairs"] = records.size();
 
-  std::vector<double> prec1, prec3, kps, matches, dlt, time;
+  std::vector<double> prec1, prec3, kps, matches, dlt;
   for (const json& r : records) {
     prec1.push_back(NumberOr(r, "prec@1px", 0));
     prec3.push_back(NumberOr(r, "prec@3px", 0));
     kps.push_back(NumberOr(r, "num_keypoints", 0));
     matches.push_back(NumberOr(r, "num_matches", 0));
     dlt.push_back(NumberOr(r, "H_error_dlt", kInf));
-    time.push_back(NumberOr(r, "time_s", 0));
   }
 
   // Per threshold: AUCs of the RANSAC corner error and their mean (mAA).
@@ -194,7 +190,6 @@ json SummarizeHPatches(const std::vector<json>& records, const std::vector<doubl
   s["mransac_inl%"] = Median(inl_ratio);
   s["mH_error_ransac"] = FiniteOrNull(Median(ransac_err));
   s["mH_error_dlt"] = FiniteOrNull(Median(dlt));
-  s["time_per_pair_s"] = Mean(time);
   if (thresholds.size() > 1) {
     json sweep = json::object();
     for (size_t ti = 0; ti < thresholds.size(); ++ti) {

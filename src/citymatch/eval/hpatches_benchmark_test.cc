@@ -1,4 +1,3 @@
-#include "citymatch/core/test_paths.h"
 #include "citymatch/eval/hpatches_benchmark.h"
 
 #include <gtest/gtest.h>
@@ -11,8 +10,10 @@
 
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
+#include "citymatch/core/test_paths.h"
 #include "citymatch/datasets/hpatches.h"
 #include "citymatch/estimation/homography.h"
+#include "citymatch/eval/eval_test_util.h"
 #include "citymatch/image/image.h"
 
 namespace citymatch {
@@ -139,7 +140,6 @@ json Record(double dlt, const std::vector<double>& ransac_errors, double prec, i
   r["prec@3px"] = prec * 2;
   r["num_keypoints"] = 1000.0;
   r["num_matches"] = matches;
-  r["time_s"] = 0.5;
   const std::vector<std::string> keys = {"0.5", "1"};
   for (size_t i = 0; i < keys.size(); ++i) {
     json t;
@@ -159,7 +159,7 @@ TEST(HPatchesBenchmark, SummaryMediansAucsAndBestThreshold) {
                                      Record(4.0, {0.2, 0.4}, 0.4, 40, 30)};
   const json s = SummarizeHPatches(records, {0.5, 1.0});
   for (const std::string& key : HPatchesSummaryKeys()) {
-    if (key == "method" || key == "estimator") continue;
+    if (key == "method" || key == "estimator" || key == "time_per_pair_s") continue;
     EXPECT_TRUE(s.contains(key)) << key;
   }
   EXPECT_EQ(s["num_pairs"], 3);
@@ -186,7 +186,6 @@ TEST(HPatchesBenchmark, SummaryMediansAucsAndBestThreshold) {
   EXPECT_DOUBLE_EQ(s["mransac_inl"].get<double>(), 31.0);  // inl + 1 at th 1: 51, 6, 31
   EXPECT_DOUBLE_EQ(s["mransac_inl%"].get<double>(), 0.6);  // 0.51, 0.6, 0.775
   EXPECT_DOUBLE_EQ(s["mH_error_ransac"].get<double>(), 0.5);
-  EXPECT_DOUBLE_EQ(s["time_per_pair_s"].get<double>(), 0.5);
 
   // Ties keep the first threshold; a single threshold has no best_ransac_th.
   const json tie = SummarizeHPatches({Record(1, {0.1, 0.1}, 0, 0, 0)}, {0.5, 1.0});
@@ -321,18 +320,6 @@ TEST(HPatchesBenchmark, MatchesGlueFactoryReferenceOnGraffiti) {
   EXPECT_DOUBLE_EQ(s["best_ransac_th"].get<double>(), rs["best_ransac_th"].get<double>());
 }
 
-// Also without the checksum of pairs.jsonl, whose lines hold the times.
-json WithoutTimes(json s) {
-  for (auto it = s.begin(); it != s.end();) {
-    if (it.key().rfind("time_", 0) == 0 || it.key() == "pairs_checksum") {
-      it = s.erase(it);
-    } else {
-      ++it;
-    }
-  }
-  return s;
-}
-
 TEST(HPatchesBenchmark, ResumeAfterLostAndCorruptRecords) {
   TempDir dir;
   HPatchesEvalOptions o = GraffitiOptions();
@@ -362,9 +349,9 @@ TEST(HPatchesBenchmark, ResumeAfterLostAndCorruptRecords) {
   fs::remove(feature_files[2]);
 
   const EvalResult second = RunHPatchesEval(o);
-  EXPECT_EQ(WithoutTimes(second.summary), WithoutTimes(first.summary));
+  EXPECT_EQ(WithoutRunTimes(second.summary), WithoutRunTimes(first.summary));
   for (size_t i = 0; i < first.pairs.size(); ++i) {
-    EXPECT_EQ(WithoutTimes(second.pairs[i]), WithoutTimes(first.pairs[i])) << i;
+    EXPECT_EQ(WithoutRunTimes(second.pairs[i]), WithoutRunTimes(first.pairs[i])) << i;
   }
 }
 
@@ -377,9 +364,9 @@ TEST(HPatchesBenchmark, JobsDoNotChangeRecords) {
   const EvalResult two = RunHPatchesEval(o);
   ASSERT_EQ(one.pairs.size(), two.pairs.size());
   for (size_t i = 0; i < one.pairs.size(); ++i) {
-    EXPECT_EQ(WithoutTimes(one.pairs[i]), WithoutTimes(two.pairs[i])) << i;
+    EXPECT_EQ(WithoutRunTimes(one.pairs[i]), WithoutRunTimes(two.pairs[i])) << i;
   }
-  EXPECT_EQ(WithoutTimes(one.summary), WithoutTimes(two.summary));
+  EXPECT_EQ(WithoutRunTimes(one.summary), WithoutRunTimes(two.summary));
   EXPECT_DOUBLE_EQ(one.summary["ransac_th"].get<double>(), 2.0);
   EXPECT_FALSE(one.summary.contains("best_ransac_th"));
 }

@@ -137,15 +137,13 @@ json SummarizeMegaDepth(const std::vector<json>& records, const std::vector<doub
     s["m" + kEpiKeys[i]] = Mean(v);
   }
   {
-    std::vector<double> kp, matches, time;
+    std::vector<double> kp, matches;
     for (const json& r : records) {
       kp.push_back(NumberOr(r, "num_keypoints", 0.0));
       matches.push_back(NumberOr(r, "num_matches", 0.0));
-      time.push_back(NumberOr(r, "time_s", 0.0));
     }
     s["mnum_keypoints"] = Mean(kp);
     s["mnum_matches"] = Mean(matches);
-    s["time_per_pair_s"] = Mean(time);
   }
   if (thresholds.empty()) return s;
 
@@ -242,9 +240,6 @@ class MegaDepthProtocol : public Protocol {
     rec["line"] = pair.line;
     rec["name0"] = pair.name0;
     rec["name1"] = pair.name1;
-    rec["time_extract_s"] = pm.extract_seconds;
-    rec["time_match_s"] = pm.match_seconds;
-    rec["time_s"] = pm.extract_seconds + pm.match_seconds;
     return rec;
   }
 

@@ -15,6 +15,7 @@
 #include "citymatch/core/timer.h"
 #include "citymatch/datasets/calibrated_pairs.h"
 #include "citymatch/estimation/relative_pose.h"
+#include "citymatch/eval/eval_test_util.h"
 #include "citymatch/eval/metrics.h"
 #include "citymatch/eval/record_util.h"
 #include "citymatch/image/image.h"
@@ -183,7 +184,6 @@ json HandRecord(double epi, double kp, double matches, const std::vector<json>& 
   r["epi_prec@1e-3"] = 1.0;
   r["num_keypoints"] = kp;
   r["num_matches"] = matches;
-  r["time_s"] = 0.5;
   json poses;
   const char* keys[] = {"0.5", "1"};
   for (size_t i = 0; i < errors.size(); ++i) {
@@ -204,14 +204,15 @@ TEST(SummarizeMegaDepth, ReferenceAggregationOnHandMadeRecords) {
                                      HandRecord(0.0, 300, 60, {nullptr, 3.0})};
   const json s = SummarizeMegaDepth(records, {0.5, 1.0});
   for (const std::string& key : MegaDepthSummaryKeys()) {
-    if (key == "method" || key == "estimator" || key == "ransac_th") continue;
+    if (key == "method" || key == "estimator" || key == "ransac_th" || key == "time_per_pair_s") {
+      continue;  // the runner sets the time
+    }
     EXPECT_TRUE(s.contains(key)) << key;
   }
   EXPECT_EQ(s["num_pairs"], 3);
   EXPECT_DOUBLE_EQ(s["mepi_prec@1e-4"].get<double>(), 0.25);
   EXPECT_DOUBLE_EQ(s["mnum_keypoints"].get<double>(), 200.0);
   EXPECT_DOUBLE_EQ(s["mnum_matches"].get<double>(), 30.0);
-  EXPECT_DOUBLE_EQ(s["time_per_pair_s"].get<double>(), 0.5);
   // th 0.5: AUC@5 = [(1)(1/3)/2 + (3)(1/3+2/3)/2 + (1)(2/3)] / 5 = (1/6 + 3/2 + 2/3) / 5.
   const double auc5_05 = (1.0 / 6 + 1.5 + 2.0 / 3) / 5;
   // th 1: errors 2, 3 below 5: [(2)(1/3)/2 + (1)(1/3+2/3)/2 + (2)(2/3)] / 5.
@@ -440,12 +441,6 @@ TEST(MegaDepthParity, TemplePairOneGroundTruthExplainsSiftMatches) {
   EXPECT_GT(inverse, 2.0);
 }
 
-json WithoutTimes(json r) {
-  for (const char* k : {"time_extract_s", "time_match_s", "time_s"}) r.erase(k);
-  for (auto& p : r["poses"]) p.erase("time_pose_s");
-  return r;
-}
-
 TEST(RunMegaDepthEval, JobsDoNotChangeRecordsAndOutputsAreWritten) {
   MegaDepthEvalOptions o;
   o.data_dir = kTempleRoot;
@@ -461,7 +456,7 @@ TEST(RunMegaDepthEval, JobsDoNotChangeRecordsAndOutputsAreWritten) {
   ASSERT_EQ(one.pairs.size(), 4u);
   ASSERT_EQ(two.pairs.size(), 4u);
   for (size_t i = 0; i < 4; ++i) {
-    EXPECT_EQ(WithoutTimes(one.pairs[i]), WithoutTimes(two.pairs[i])) << "pair " << i;
+    EXPECT_EQ(WithoutRunTimes(one.pairs[i]), WithoutRunTimes(two.pairs[i])) << "pair " << i;
   }
   EXPECT_EQ(one.summary["rel_pose_error@5deg"], two.summary["rel_pose_error@5deg"]);
   EXPECT_EQ(two.summary["method"], "sift+flann");

@@ -10,11 +10,12 @@
 #include "citymatch/core/hash.h"
 #include "citymatch/core/log.h"
 #include "citymatch/core/progress.h"
+#include "citymatch/core/timer.h"
 
 namespace citymatch {
 
 std::vector<nlohmann::json> RunPairs(int n, const std::function<nlohmann::json(int)>& evaluate,
-                                     const PairRunnerOptions& options) {
+                                     const PairRunnerOptions& options, PairRunStats* stats) {
   std::vector<nlohmann::json> records(std::max(n, 0));
   std::vector<char> done(records.size(), 0);
   std::string record_dir;
@@ -57,6 +58,8 @@ std::vector<nlohmann::json> RunPairs(int n, const std::function<nlohmann::json(i
   jobs = std::max(1, std::min(jobs, n - reused));
 
   std::mutex mutex;
+  Timer wall;
+  int evaluated = 0;
   std::atomic<int> next{0};
   std::atomic<bool> stop{false};
   std::exception_ptr first_error;
@@ -84,6 +87,7 @@ std::vector<nlohmann::json> RunPairs(int n, const std::function<nlohmann::json(i
         std::lock_guard<std::mutex> lock(mutex);
         records[i] = std::move(rec);
         ++completed;
+        ++evaluated;
         if (options.progress) progress.Update(completed);
       } catch (...) {
         std::lock_guard<std::mutex> lock(mutex);
@@ -100,6 +104,12 @@ std::vector<nlohmann::json> RunPairs(int n, const std::function<nlohmann::json(i
     for (std::thread& t : threads) t.join();
   }
   progress.Finish();
+  if (stats) {
+    stats->evaluated = evaluated;
+    stats->resumed = reused;
+    stats->jobs = n - reused > 0 ? jobs : 0;
+    stats->wall_s = wall.ElapsedSeconds();
+  }
   if (first_error) std::rethrow_exception(first_error);
   return records;
 }

@@ -25,6 +25,14 @@ struct PairRunnerOptions {
   bool progress = true;
 };
 
+// What one RunPairs call did.
+struct PairRunStats {
+  int evaluated = 0;    // pairs evaluated by this call
+  int resumed = 0;      // stored records reused
+  int jobs = 0;         // worker threads used
+  double wall_s = 0.0;  // wall time of the evaluation loop
+};
+
 // Evaluates pairs 0..n-1 with `evaluate` (called concurrently from `jobs`
 // worker threads; it must be thread-safe) and returns the records in index
 // order, so results do not depend on the number of jobs. With out_dir set,
@@ -34,7 +42,8 @@ struct PairRunnerOptions {
 // stored record that fails to parse is recomputed, never trusted. The first error thrown by
 // `evaluate` stops the run and is rethrown (records already written are kept).
 std::vector<nlohmann::json> RunPairs(int n, const std::function<nlohmann::json(int)>& evaluate,
-                                     const PairRunnerOptions& options);
+                                     const PairRunnerOptions& options,
+                                     PairRunStats* stats = nullptr);
 
 // One pair's matches as a match picture shows them (the apps layer draws).
 struct PairPicture {

@@ -6,6 +6,7 @@
 #include <map>
 #include <set>
 
+#include "citymatch/cache/work_ledger.h"
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
 #include "citymatch/core/hash.h"
@@ -51,7 +52,7 @@ json SummarizeTum(const std::vector<std::vector<json>>& per_threshold,
   size_t best = 0;
   for (size_t ti = 0; ti < per_threshold.size(); ++ti) {
     const std::vector<json>& pairs = per_threshold[ti];
-    std::vector<double> rot, trans, center, success, inl, inl_final, inl_ratio, kps, matches, time;
+    std::vector<double> rot, trans, center, success, inl, inl_final, inl_ratio, kps, matches;
     std::map<double, std::vector<double>> prec;
     for (const json& p : pairs) {
       rot.push_back(NumberOr(p, "abs_pose_error_R", kInf));
@@ -63,7 +64,6 @@ json SummarizeTum(const std::vector<std::vector<json>>& per_threshold,
       inl_ratio.push_back(NumberOr(p, "ransac_inl%", 0));
       kps.push_back(NumberOr(p, "num_keypoints", 0));
       matches.push_back(NumberOr(p, "num_matches", 0));
-      time.push_back(NumberOr(p, "time_s", 0));
       for (double t : kPrecisionThresholds) {
         prec[t].push_back(NumberOr(p, "prec@" + FormatThreshold(t) + "px", 0));
       }
@@ -91,7 +91,6 @@ json SummarizeTum(const std::vector<std::vector<json>>& per_threshold,
     s["mransac_inl_final"] = Mean(inl_final);
     s["mnum_keypoints"] = Mean(kps);
     s["mnum_matches"] = Mean(matches);
-    s["time_per_pair_s"] = Mean(time);
     if (s["abs_pose_mAA"].get<double>() > best_maa) {
       best_maa = s["abs_pose_mAA"].get<double>();
       best = ti;
@@ -127,6 +126,7 @@ struct RenderRun {
   RenderCorrespondences corr;
   int rounds = 0;
   double render_seconds = 0.0;
+  double match_seconds = 0.0;  // extraction and matching, all rounds
 };
 
 class TumProtocol : public Protocol {
@@ -320,6 +320,7 @@ RenderRun TumProtocol::MatchRendered(int index, const MatchContext& matcher) con
     run.render_seconds += timer.ElapsedSeconds();
     run.corr = MatchImageToRendering(matcher.method(), image, model, run.rendering, match_options,
                                      &image_features);
+    run.match_seconds += run.corr.matches.extract_seconds + run.corr.matches.match_seconds;
     match_options.crop = run.corr.crop;  // later rounds: the same crop, the image extracted once
     ++run.rounds;
     if (round + 1 == options_.render_rounds) break;
@@ -443,7 +444,10 @@ json TumProtocol::EvaluatePair(int index, const MatchContext& matcher) const {
       {"crop", {run.corr.crop.x, run.corr.crop.y, run.corr.crop.width, run.corr.crop.height}},
       {"crop_scale", run.corr.scale},
       {"seconds", run.render_seconds}};
-  rec["time_s"] = rec["time_s"].get<double>() + run.render_seconds;
+  // Rendering and matching the render are this pair's own work.
+  if (WorkLedger* ledger = CurrentWorkLedger()) {
+    ledger->AddOwn(run.render_seconds + run.match_seconds);
+  }
   return rec;
 }
 
@@ -466,9 +470,6 @@ json TumProtocol::PairRecord(int index, const Camera& camera, const WorldMatches
   for (double t : kPrecisionThresholds) {
     rec["prec@" + FormatThreshold(t) + "px"] = FractionBelow(reproj, t);
   }
-  rec["time_extract_s"] = pm.extract_seconds;
-  rec["time_match_s"] = pm.match_seconds;
-  rec["time_s"] = pm.extract_seconds + pm.match_seconds;
   json by_threshold = json::array();
   for (double th : thresholds_) {
     by_threshold.push_back(EstimateAt(th, w, camera, pair, w.points3d.size()));

@@ -4,6 +4,8 @@
 
 #include <algorithm>
 
+#include "citymatch/eval/eval_test_util.h"
+
 namespace citymatch {
 namespace {
 
@@ -22,7 +24,6 @@ json PairRecord(double r_err, double t_err, double c_err, bool success, double p
   p["prec@5px"] = prec5;
   p["prec@10px"] = prec5;
   p["prec@30px"] = prec5;
-  p["time_s"] = 0.25;
   return p;
 }
 
@@ -33,14 +34,13 @@ TEST(SummarizeTum, KeysMeansAndAucs) {
   const json s = SummarizeTum({pairs}, {10.0}, &best);
   EXPECT_EQ(best, 0u);
   for (const std::string& key : TumSummaryKeys()) {
-    if (key == "method") continue;
+    if (key == "method" || key == "time_per_pair_s") continue;  // the runner's
     EXPECT_TRUE(s.contains(key)) << key;
   }
   EXPECT_EQ(s["num_pairs"], 2);
   EXPECT_DOUBLE_EQ(s["ransac_success"].get<double>(), 0.5);
   EXPECT_DOUBLE_EQ(s["mprec@5px"].get<double>(), 0.5);
   EXPECT_DOUBLE_EQ(s["mransac_inl"].get<double>(), 25.0);
-  EXPECT_DOUBLE_EQ(s["time_per_pair_s"].get<double>(), 0.25);
   // Errors {0.5, inf} at T = 1: (0.5 * 0.5 / 2 + 0.5 * 0.5) / 1 = 0.375.
   EXPECT_DOUBLE_EQ(s["auc_R@1deg"].get<double>(), 0.375);
   // {0.25, inf} at 0.5 m: (0.25 * 0.5 / 2 + 0.25 * 0.5) / 0.5 = 0.375.
@@ -108,18 +108,6 @@ const std::string& ProceduralData() {
   return dir;
 }
 
-// Also without the checksum of pairs.jsonl, whose lines hold the times.
-json WithoutTimes(json j) {
-  for (auto it = j.begin(); it != j.end();) {
-    if (it.key().rfind("time", 0) == 0 || it.key() == "pairs_checksum") {
-      it = j.erase(it);
-    } else {
-      ++it;
-    }
-  }
-  return j;
-}
-
 TEST(TumEvalEndToEnd, OracleIsPerfectOnProceduralData) {
   TumEvalOptions o;
   o.data_dir = ProceduralData();
@@ -172,15 +160,24 @@ TEST(TumEvalEndToEnd, ResumeAndJobsGiveIdenticalResults) {
   const std::string first_summary = ReadFile((out / "summary.json").string());
 
   // An interrupted run loses the records of the pairs in flight: with the
-  // feature and match caches intact, the rerun reproduces summary.json byte
-  // for byte, timings included (they are stored with the cached entries).
+  // feature and match caches intact, the rerun reproduces summary.json, the
+  // per-pair times included (they are stored with the cached entries, and
+  // shared work is counted once); only this invocation's wall time differs.
   fs::path records_dir;
   for (const auto& e : fs::directory_iterator(out / "records")) records_dir = e.path();
   ASSERT_FALSE(records_dir.empty());
   fs::remove(records_dir / "0.json");
   fs::remove(records_dir / "3.json");
   RunTumEval(o);
-  EXPECT_EQ(first_summary, ReadFile((out / "summary.json").string()));
+  const json resumed = json::parse(ReadFile((out / "summary.json").string()));
+  const json first_json = json::parse(first_summary);
+  EXPECT_EQ(WithoutRunTimes(first_json).dump(), WithoutRunTimes(resumed).dump());
+  for (const char* k : {"time_per_pair_s", "time_extract_per_pair_s", "time_match_per_pair_s"}) {
+    EXPECT_TRUE(first_json[k].is_number()) << k;
+    EXPECT_EQ(first_json[k], resumed[k]) << k;
+  }
+  EXPECT_EQ(resumed["timing"]["pairs_evaluated"], 2);
+  EXPECT_EQ(resumed["timing"]["pairs_resumed"], 4);
 
   // Lost and corrupt records and a corrupt cached feature file: the rerun
   // (2 jobs) recomputes them; every result except the timings is the same.
@@ -198,18 +195,21 @@ TEST(TumEvalEndToEnd, ResumeAndJobsGiveIdenticalResults) {
   const EvalResult second = RunTumEval(o);
   ASSERT_EQ(first.pairs.size(), second.pairs.size());
   for (size_t i = 0; i < first.pairs.size(); ++i) {
-    EXPECT_EQ(WithoutTimes(first.pairs[i]).dump(), WithoutTimes(second.pairs[i]).dump()) << i;
+    EXPECT_EQ(WithoutRunTimes(first.pairs[i]).dump(), WithoutRunTimes(second.pairs[i]).dump()) << i;
   }
-  EXPECT_EQ(WithoutTimes(first.summary).dump(), WithoutTimes(second.summary).dump());
+  EXPECT_EQ(WithoutRunTimes(first.summary).dump(), WithoutRunTimes(second.summary).dump());
 
-  // A third run reuses every stored record: summary.json is byte-identical.
+  // A third run reuses every stored record: summary.json is the same but
+  // for this invocation's wall time and throughput.
   RunTumEval(o);
   const std::string third_summary = ReadFile((out / "summary.json").string());
   const json a = json::parse(ReadFile((out / "summary.json").string()));
-  EXPECT_EQ(WithoutTimes(json::parse(first_summary)).dump(), WithoutTimes(a).dump());
+  EXPECT_EQ(WithoutRunTimes(json::parse(first_summary)).dump(), WithoutRunTimes(a).dump());
   o.overwrite = false;
   RunTumEval(o);
-  EXPECT_EQ(third_summary, ReadFile((out / "summary.json").string()));
+  const json fourth = json::parse(ReadFile((out / "summary.json").string()));
+  EXPECT_EQ(WithoutRunTimes(json::parse(third_summary)).dump(), WithoutRunTimes(fourth).dump());
+  EXPECT_EQ(json::parse(third_summary)["time_per_pair_s"], fourth["time_per_pair_s"]);
 }
 
 // Pictures come from the records after the loop, so a resumed run (every

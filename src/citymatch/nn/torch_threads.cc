@@ -2,11 +2,11 @@
 
 #include <ATen/Parallel.h>
 #include <torch/torch.h>
+#include <torch/version.h>
 
 #include <algorithm>
 #include <atomic>
 #include <chrono>
-
 #include <cstdlib>
 #include <mutex>
 #include <thread>
@@ -24,6 +24,20 @@ void SetTorchThreads(int n) {
 }
 
 int TorchThreads() { return at::get_num_threads(); }
+
+int TorchThreadsFlag() { return g_threads_flag; }
+
+std::string TorchVersion() { return TORCH_VERSION; }
+
+ScopedTorchThreads::ScopedTorchThreads(int n)
+    : previous_flag_(g_threads_flag), previous_threads_(at::get_num_threads()) {
+  SetTorchThreads(n);
+}
+
+ScopedTorchThreads::~ScopedTorchThreads() {
+  g_threads_flag = previous_flag_;
+  if (previous_threads_ > 0) at::set_num_threads(previous_threads_);
+}
 
 void UseHardwareTorchThreads() {
   static std::once_flag once;
@@ -48,7 +62,8 @@ double MeasureSgemmGflops(int n, int repeat) {
   for (int r = 0; r < repeat; ++r) {
     const auto t0 = std::chrono::steady_clock::now();
     c = torch::mm(a, b);
-    best = std::min(best, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    best = std::min(best,
+                    std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
   }
   return 2.0 * n * n * static_cast<double>(n) / best / 1e9;
 }
