@@ -5,6 +5,7 @@
 #include <opencv2/core.hpp>
 
 #include "citymatch/apps/commands.h"
+#include "citymatch/core/file_util.h"
 #include "citymatch/core/timer.h"
 #include "citymatch/datasets/facade_set.h"
 #include "citymatch/datasets/tum_facade.h"
@@ -22,6 +23,7 @@ struct BenchState {
   std::string method;
   std::vector<std::string> sets;
   bool synthetic_weights = false;
+  std::string json_file;  // --json FILE
 };
 
 constexpr const char* kSyntheticHelp =
@@ -32,11 +34,18 @@ constexpr const char* kSyntheticHelp =
 // measurement's report.
 template <typename Options, typename Result>
 int RunBench(const BenchState& s, Options o, Result (*bench)(const Options&),
-             std::string (*format)(const Result&)) {
+             std::string (*format)(const Result&), nlohmann::json (*to_json)(const Result&)) {
   UseSyntheticWeightsWhenMissing(s.synthetic_weights);
   o.method = s.method;
   o.settings = ParseSets(s.sets);
-  std::cout << format(bench(o));
+  const Result r = bench(o);
+  std::cout << format(r);
+  if (!s.json_file.empty()) {
+    nlohmann::json j = to_json(r);
+    j["synthetic_weights"] = s.synthetic_weights;
+    WriteFileAtomic(s.json_file, j.dump(2) + "\n");
+    std::cout << "wrote " << s.json_file << "\n";
+  }
   return 0;
 }
 
@@ -103,6 +112,7 @@ void AddBenchCommands(CLI::App* app, CommandList* commands) {
   extract->add_option("--image", e.image, "image to extract (default: a procedural street image)");
   AddSetOption(extract, &s->sets);
   extract->add_flag("--synthetic-weights", s->synthetic_weights, kSyntheticHelp);
+  extract->add_option("--json", s->json_file, "also write the figures as JSON to FILE");
 
   CLI::App* match = bench->add_subcommand(
       "match", "time per pair of a matcher (2048 keypoints per image) and peak memory");
@@ -120,6 +130,7 @@ void AddBenchCommands(CLI::App* app, CommandList* commands) {
   match->add_option("--image1", m.image1, "second image (default: a procedural view)");
   AddSetOption(match, &s->sets);
   match->add_flag("--synthetic-weights", s->synthetic_weights, kSyntheticHelp);
+  match->add_option("--json", s->json_file, "also write the figures as JSON to FILE");
 
   auto ro = std::make_shared<BenchRenderOptions>();
   CLI::App* render = bench->add_subcommand(
@@ -134,10 +145,13 @@ void AddBenchCommands(CLI::App* app, CommandList* commands) {
       ->check(AtLeast(1))
       ->capture_default_str();
   commands->push_back({render, [ro] { return RunBenchRender(*ro); }});
+  commands->push_back({extract, [s] {
+                         return RunBench(*s, s->extract, BenchExtract, FormatBenchExtract,
+                                         BenchExtractJson);
+                       }});
   commands->push_back(
-      {extract, [s] { return RunBench(*s, s->extract, BenchExtract, FormatBenchExtract); }});
-  commands->push_back(
-      {match, [s] { return RunBench(*s, s->match, BenchMatch, FormatBenchMatch); }});
+      {match,
+       [s] { return RunBench(*s, s->match, BenchMatch, FormatBenchMatch, BenchMatchJson); }});
 }
 
 }  // namespace citymatch

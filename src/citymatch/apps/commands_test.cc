@@ -244,10 +244,18 @@ TEST(CommandBench, RenderAndExtractReportRatiosAgainstTheirBaselines) {
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_NE(r.output.find("37 faces (10 textured)"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("mip-mapped / baseline:"), std::string::npos) << r.output;
-  r = RunCitymatch("bench extract --method sift+flann --size 400 --repeat 1");
+  ScopedTempDir tmp;
+  const std::string json_file = JoinPath(tmp.path(), "sift.json");
+  r = RunCitymatch("bench extract --method sift+flann --size 400 --repeat 1 --json " + json_file);
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_NE(r.output.find("extract per image: median"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("machine sgemm"), std::string::npos) << r.output;
+  const nlohmann::json j = nlohmann::json::parse(ReadFile(json_file));
+  EXPECT_EQ(j["method"], "sift+flann");
+  EXPECT_EQ(j["size"], 400);
+  EXPECT_GT(j["network"]["sgemm_gflops_per_s"].get<double>(), 0.0);
+  EXPECT_GT(j["extract"]["median_s"].get<double>(), 0.0);
+  EXPECT_EQ(j["synthetic_weights"], false);
   r = RunCitymatch("bench extract --method nosuch");
   EXPECT_EQ(r.exit_code, 1) << r.output;
 }

@@ -13,8 +13,10 @@
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
 #include "citymatch/core/log.h"
+#include "citymatch/core/machine.h"
 #include "citymatch/datasets/synthetic.h"
 #include "citymatch/datasets/tum_facade.h"
+#include "citymatch/eval/run_timing.h"
 #include "citymatch/image/image.h"
 #include "citymatch/nn/flop_counter.h"
 #include "citymatch/nn/torch_threads.h"
@@ -218,6 +220,70 @@ std::string FormatBenchMatch(const BenchMatchResult& r) {
   s += FormatNetworkThroughput(r.network);
   if (r.sparse) s += FormatBenchTimes("whole pair (extract both + match)", r.whole_pair);
   return s + Format("peak memory (max RSS): %.1f MiB\n", r.peak_rss_mib);
+}
+
+nlohmann::json BenchTimesJson(const BenchTimes& t) {
+  return {{"median_s", t.median}, {"min_s", t.min}, {"max_s", t.max}, {"runs", t.runs}};
+}
+
+namespace {
+
+nlohmann::json NetworkJson(const NetworkThroughput& n) {
+  nlohmann::json j = {{"flops", n.flops},
+                      {"gflops_per_s", n.gflops_per_s},
+                      {"sgemm_gflops_per_s", n.sgemm_gflops_per_s}};
+  j["share_of_sgemm"] = n.sgemm_gflops_per_s > 0
+                            ? nlohmann::json(n.gflops_per_s / n.sgemm_gflops_per_s)
+                            : nlohmann::json(nullptr);
+  return j;
+}
+
+nlohmann::json Environment(int threads) {
+  return {{"threads", threads},
+          {"machine", {{"cpu", CpuModel()}, {"cores", CpuCores()}}},
+          {"versions", LibraryVersionsJson()}};
+}
+
+}  // namespace
+
+nlohmann::json BenchExtractJson(const BenchExtractResult& r) {
+  nlohmann::json j = {{"bench", "extract"},
+                      {"method", r.method},
+                      {"image", r.image},
+                      {"width", r.width},
+                      {"height", r.height},
+                      {"size", r.size},
+                      {"keypoints", r.keypoints},
+                      {"extract", BenchTimesJson(r.times)},
+                      {"network", NetworkJson(r.network)},
+                      {"peak_rss_mib", r.peak_rss_mib}};
+  j.update(Environment(r.threads));
+  return j;
+}
+
+nlohmann::json BenchMatchJson(const BenchMatchResult& r) {
+  nlohmann::json j = {{"bench", "match"},
+                      {"method", r.method},
+                      {"image0", r.image0},
+                      {"image1", r.image1},
+                      {"width0", r.width0},
+                      {"height0", r.height0},
+                      {"width1", r.width1},
+                      {"height1", r.height1},
+                      {"size", r.size},
+                      {"sparse", r.sparse},
+                      {"matches", r.matches},
+                      {"match", BenchTimesJson(r.match)},
+                      {"network", NetworkJson(r.network)},
+                      {"peak_rss_mib", r.peak_rss_mib}};
+  if (r.sparse) {
+    j["keypoints0"] = r.keypoints0;
+    j["keypoints1"] = r.keypoints1;
+    j["max_keypoints"] = r.max_keypoints;
+    j["whole_pair"] = BenchTimesJson(r.whole_pair);
+  }
+  j.update(Environment(r.threads));
+  return j;
 }
 
 }  // namespace citymatch

@@ -1,6 +1,7 @@
 #pragma once
 
 #include <functional>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
@@ -113,5 +114,12 @@ struct BenchMatchResult {
 // is given.
 BenchMatchResult BenchMatch(const BenchMatchOptions& options);
 std::string FormatBenchMatch(const BenchMatchResult& result);
+
+// The results as JSON (`bench --json FILE`), every figure of the report plus
+// the sgemm baseline of the same process, the network's share of it, the
+// machine and the library versions, so that two runs can be compared.
+nlohmann::json BenchTimesJson(const BenchTimes& times);
+nlohmann::json BenchExtractJson(const BenchExtractResult& result);
+nlohmann::json BenchMatchJson(const BenchMatchResult& result);
 
 }  // namespace citymatch

@@ -126,6 +126,41 @@ TEST_F(BenchSceneTest, ExtractAClassicalMethod) {
       << report;
   EXPECT_NE(report.find("extract per image: median"), std::string::npos) << report;
   EXPECT_NE(report.find("peak memory (max RSS)"), std::string::npos) << report;
+  // The JSON holds the same figures, the baseline and the environment.
+  const nlohmann::json j = BenchExtractJson(r);
+  EXPECT_EQ(j["bench"], "extract");
+  EXPECT_EQ(j["method"], "orb+nn");
+  EXPECT_EQ(j["keypoints"], r.keypoints);
+  EXPECT_EQ(j["extract"]["median_s"], r.times.median);
+  EXPECT_EQ(j["extract"]["runs"], 2);
+  EXPECT_EQ(j["network"]["sgemm_gflops_per_s"], r.network.sgemm_gflops_per_s);
+  EXPECT_EQ(j["peak_rss_mib"], r.peak_rss_mib);
+  EXPECT_EQ(j["threads"], r.threads);
+  EXPECT_GE(j["machine"]["cores"].get<int>(), 1);
+  EXPECT_TRUE(j["versions"]["libtorch"].is_string());
+}
+
+TEST(BenchJson, MatchFiguresAndShareOfSgemm) {
+  BenchMatchResult r;
+  r.method = "superpoint+lightglue";
+  r.sparse = true;
+  r.keypoints0 = 2048;
+  r.keypoints1 = 2000;
+  r.matches = 900;
+  r.match = {4.0, 3.5, 4.5, 5};
+  r.whole_pair = {10.0, 9.0, 11.0, 2};
+  r.network = {8e11, 200.0, 250.0};
+  const nlohmann::json j = BenchMatchJson(r);
+  EXPECT_EQ(j["bench"], "match");
+  EXPECT_EQ(j["match"]["median_s"], 4.0);
+  EXPECT_EQ(j["whole_pair"]["min_s"], 9.0);
+  EXPECT_DOUBLE_EQ(j["network"]["share_of_sgemm"].get<double>(), 0.8);
+  EXPECT_EQ(j["keypoints1"], 2000);
+  r.sparse = false;
+  r.network.sgemm_gflops_per_s = 0;  // no baseline: no share
+  const nlohmann::json d = BenchMatchJson(r);
+  EXPECT_FALSE(d.contains("whole_pair"));
+  EXPECT_TRUE(d["network"]["share_of_sgemm"].is_null());
 }
 
 TEST_F(BenchSceneTest, MatchASparseMethodTimesTheMatcherAndTheWholePair) {
