@@ -23,7 +23,14 @@ MethodSettings ParseSets(const std::vector<std::string>& sets) {
   return mo.settings;
 }
 
+namespace {
+std::vector<std::string> g_arguments;
+}  // namespace
+
+const std::vector<std::string>& CliArguments() { return g_arguments; }
+
 int RunCli(int argc, char** argv) {
+  g_arguments.assign(argv + std::min(argc, 1), argv + argc);
   CLI::App app{"citymatch: localize cameras against textured city models and benchmark matchers"};
   app.set_version_flag("--version", std::string("citymatch ") + CITYMATCH_VERSION);
   app.require_subcommand(1);
@@ -53,6 +60,7 @@ int RunCli(int argc, char** argv) {
   AddBenchCommands(&app, &commands);
   AddCompareCommand(&app, &commands);
   AddDemoCommand(&app, &commands);
+  AddMergeCommand(&app, &commands);
 
   try {
     app.parse(argc, argv);

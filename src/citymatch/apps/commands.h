@@ -29,6 +29,11 @@ void AddBenchCommands(CLI::App* app, CommandList* commands);    // bench extract
 void AddCompareCommand(CLI::App* app, CommandList* commands);
 void AddMethodsCommand(CLI::App* app, CommandList* commands);
 void AddDemoCommand(CLI::App* app, CommandList* commands);
+void AddMergeCommand(CLI::App* app, CommandList* commands);  // merge OUT SHARD...
+
+// The arguments of this invocation (without the program name), as RunCli
+// received them.
+const std::vector<std::string>& CliArguments();
 
 // --set KEY=VALUE (repeatable) and its parse into method settings.
 void AddSetOption(CLI::App* cmd, std::vector<std::string>* sets);

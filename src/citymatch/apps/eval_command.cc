@@ -10,10 +10,12 @@
 
 #include "citymatch/apps/commands.h"
 #include "citymatch/cache/feature_cache.h"
+#include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
 #include "citymatch/eval/hpatches_benchmark.h"
 #include "citymatch/eval/megadepth_benchmark.h"
 #include "citymatch/eval/output_paths.h"
+#include "citymatch/eval/shard_merge.h"
 #include "citymatch/eval/tum_benchmark.h"
 #include "citymatch/nn/torch_threads.h"
 #include "citymatch/viz/error_curves.h"
@@ -29,6 +31,7 @@ struct EvalState {
   std::string out;
   std::vector<std::string> sets;
   std::vector<double> prior_noise;  // eval tum --prior-noise POS_M ROT_DEG
+  std::string shard;                // --shard K/N
 };
 
 // The flags every eval has (bound to EvalOptions).
@@ -57,6 +60,9 @@ void AddCommonOptions(CLI::App* cmd, Benchmark benchmark, const std::string& dat
   cmd->add_flag("--no-cache", o.no_cache, "keep features in memory only (nothing cached on disk)");
   cmd->add_option("--viz", o.viz_pairs, "write match pictures of the first N pairs to OUT/viz")
       ->check(AtLeast(0));
+  cmd->add_option("--shard", s->shard,
+                  "evaluate shard K of N (pairs i with i % N == K) into --out; join the N "
+                  "folders with `citymatch merge`");
   AddSetOption(cmd, &s->sets);
 }
 
@@ -86,7 +92,19 @@ int RunEvalCommand(Benchmark benchmark, EvalState<Options> s,
     WriteErrorCurvePng(r.summary, r.pairs, JoinPath(dir, "error_curve.png"));
     WritePairPictures(r.pictures, dir);
   };
+  if (!s.shard.empty()) {
+    ParseShard(s.shard, &o.shard_index, &o.shard_count);
+    if (s.out.empty()) ThrowError("--shard needs --out (the shard's folder)");
+  }
+  o.command = WithoutOutAndShard(CliArguments());
   const EvalResult r = run(o);
+  if (o.shard_count > 1) {
+    std::cout << "shard " << o.shard_index << "/" << o.shard_count << ": "
+              << r.summary.value("pairs_in_shard", 0) << " of " << r.summary.value("num_pairs", 0)
+              << " pairs in " << o.out_dir << "; join the shards with `citymatch merge OUT "
+              << "SHARD_DIR...`\n";
+    return 0;
+  }
   const std::string curve = JoinPath(o.out_dir, "error_curve.png");
   std::cout << table({r.summary}) << "wrote " << JoinPath(o.out_dir, "summary.json") << ", "
             << JoinPath(o.out_dir, "pairs.jsonl") << " and " << curve << "\n";

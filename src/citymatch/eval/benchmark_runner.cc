@@ -78,6 +78,14 @@ void CheckEvalOptions(const EvalOptions& options) {
   if (options.viz_pairs < 0) ThrowError("--viz must be >= 0");
   if (options.jobs < 0) ThrowError("--jobs must be >= 1");
   if (options.threads < 0) ThrowError("--threads must be >= 1");
+  if (options.shard_count < 1 || options.shard_index < 0 ||
+      options.shard_index >= options.shard_count) {
+    ThrowError("--shard K/N needs 0 <= K < N, got " + std::to_string(options.shard_index) + "/" +
+               std::to_string(options.shard_count));
+  }
+  if (options.shard_count > 1 && options.out_dir.empty()) {
+    ThrowError("--shard needs --out (the shard's records folder)");
+  }
   if (options.no_cache && !options.cache_dir.empty()) {
     ThrowError("give --cache-dir or --no-cache, not both");
   }
@@ -141,6 +149,10 @@ EvalResult RunEval(const Protocol& protocol, const EvalOptions& options) {
   runner.config = BenchmarkName(benchmark) + "|" + method_config + "|" + protocol.RecordConfig();
   runner.input_key = [&](int i) { return PairInputKey(protocol, i, &hashes); };
   runner.jobs = facts.threads.jobs;
+  const int shard_count = options.shard_count, shard_index = options.shard_index;
+  if (shard_count > 1) runner.include = [=](int i) { return i % shard_count == shard_index; };
+  if (shard_count > 1)
+    runner.label += " shard " + std::to_string(shard_index) + "/" + std::to_string(shard_count);
   runner.overwrite = options.overwrite;
   runner.progress = options.progress;
   const std::vector<nlohmann::json> records = RunPairs(
@@ -160,6 +172,27 @@ EvalResult RunEval(const Protocol& protocol, const EvalOptions& options) {
       },
       runner, &facts.stats);
   facts.torch_threads_observed = observed_threads.load();
+
+  if (shard_count > 1) {
+    // A shard's records are its result; the summary is the merge's.
+    nlohmann::json m;
+    m["shard"] = shard_index;
+    m["shards"] = shard_count;
+    m["num_pairs"] = protocol.NumPairs();
+    m["pairs_in_shard"] = facts.stats.evaluated + facts.stats.resumed;
+    m["run_config"] = run_config;
+    m["config"] = runner.config;
+    m["command"] = options.command;
+    m["timing"] = {{"pairs_evaluated", facts.stats.evaluated},
+                   {"pairs_resumed", facts.stats.resumed},
+                   {"wall_s", facts.stats.wall_s},
+                   {"jobs", facts.threads.jobs},
+                   {"threads_per_job", facts.threads.threads}};
+    WriteFileAtomic(JoinPath(options.out_dir, kShardManifest), m.dump(2) + "\n");
+    EvalResult shard;
+    shard.summary = m;
+    return shard;
+  }
 
   ProtocolSummary s = protocol.Summarize(records);
   AddCommonFields(options, method_options, benchmark, &s.summary);

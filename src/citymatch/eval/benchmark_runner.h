@@ -41,6 +41,14 @@ struct EvalOptions {
   // features in memory only. Without out_dir: cache_dir or memory.
   std::string cache_dir;
   bool no_cache = false;
+  // Shard `shard_index` of `shard_count` (--shard K/N): evaluates the pairs
+  // i with i % N == K only, keeps their records in out_dir and writes
+  // OUT/shard.json instead of a summary; `citymatch merge` joins the shards
+  // into the result one process would have written. `command` (the eval's
+  // arguments, without --out and --shard) is stored for the merge.
+  int shard_index = 0;
+  int shard_count = 1;
+  std::vector<std::string> command;
   bool progress = true;
   int viz_pairs = 0;  // match pictures of the first N pairs (EvalResult::pictures)
   // Writes what else belongs to the result (plots, match pictures) into the
@@ -116,6 +124,10 @@ MethodOptions EvalMethodOptions(const EvalOptions& options, Benchmark benchmark)
 // stored records whose inputs are unchanged, and commits OUT/pairs.jsonl,
 // what write_extra writes and OUT/summary.json together (eval_outputs.h).
 EvalResult RunEval(const Protocol& protocol, const EvalOptions& options);
+
+// OUT/shard.json of a shard: {"shard": K, "shards": N, "num_pairs",
+// "pairs_in_shard", "run_config", "config", "command"}.
+constexpr const char* kShardManifest = "shard.json";
 
 // Checks what every eval shares (Error naming the option).
 void CheckEvalOptions(const EvalOptions& options);

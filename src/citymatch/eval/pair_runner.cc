@@ -27,9 +27,16 @@ std::vector<nlohmann::json> RunPairs(int n, const std::function<nlohmann::json(i
   auto record_path = [&](int i) { return JoinPath(record_dir, std::to_string(i) + ".json"); };
   auto input_key = [&](int i) { return options.input_key ? options.input_key(i) : std::string(); };
 
+  std::vector<char> wanted(records.size(), 1);
+  int num_wanted = std::max(n, 0);
+  if (options.include) {
+    num_wanted = 0;
+    for (int i = 0; i < n; ++i) num_wanted += (wanted[i] = options.include(i) ? 1 : 0);
+  }
   int reused = 0;
   if (!record_dir.empty() && !options.overwrite) {
     for (int i = 0; i < n; ++i) {
+      if (!wanted[i]) continue;
       const std::string path = record_path(i);
       if (!FileExists(path)) continue;
       nlohmann::json j;
@@ -49,13 +56,13 @@ std::vector<nlohmann::json> RunPairs(int n, const std::function<nlohmann::json(i
     }
   }
   if (reused > 0) {
-    LogInfo(options.label + ": resuming, " + std::to_string(reused) + " of " + std::to_string(n) +
-            " pairs already evaluated");
+    LogInfo(options.label + ": resuming, " + std::to_string(reused) + " of " +
+            std::to_string(num_wanted) + " pairs already evaluated");
   }
 
   int jobs =
       options.jobs > 0 ? options.jobs : static_cast<int>(std::thread::hardware_concurrency());
-  jobs = std::max(1, std::min(jobs, n - reused));
+  jobs = std::max(1, std::min(jobs, num_wanted - reused));
 
   std::mutex mutex;
   Timer wall;
@@ -64,14 +71,14 @@ std::vector<nlohmann::json> RunPairs(int n, const std::function<nlohmann::json(i
   std::atomic<bool> stop{false};
   std::exception_ptr first_error;
   int completed = reused;
-  Progress progress(options.label, n);
+  Progress progress(options.label, num_wanted);
   if (options.progress) progress.Update(completed);
 
   auto worker = [&]() {
     while (!stop) {
       const int i = next++;
       if (i >= n) return;
-      if (done[i]) continue;
+      if (done[i] || !wanted[i]) continue;
       try {
         // The key before the evaluation: a file edited meanwhile is not
         // stored under its new content.
@@ -107,7 +114,7 @@ std::vector<nlohmann::json> RunPairs(int n, const std::function<nlohmann::json(i
   if (stats) {
     stats->evaluated = evaluated;
     stats->resumed = reused;
-    stats->jobs = n - reused > 0 ? jobs : 0;
+    stats->jobs = num_wanted - reused > 0 ? jobs : 0;
     stats->wall_s = wall.ElapsedSeconds();
   }
   if (first_error) std::rethrow_exception(first_error);

@@ -20,6 +20,9 @@ struct PairRunnerOptions {
   // is computed from (null: none). A stored record is reused only while its
   // key is unchanged, so an edited image or ground-truth file is recomputed.
   std::function<std::string(int)> input_key;
+  // The pairs to evaluate (null: all); the others' records stay null (a
+  // shard of the run).
+  std::function<bool(int)> include;
   int jobs = 0;            // <= 0: number of cores
   bool overwrite = false;  // recompute even when stored records exist
   bool progress = true;
