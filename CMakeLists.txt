@@ -91,6 +91,19 @@ if(TARGET CLI11::CLI11)
   target_link_libraries(citymatch PRIVATE CLI11::CLI11)
 endif()
 target_compile_options(citymatch PRIVATE -Wall -Wextra)
+# MPI (Debian's OpenMPI): `mpirun -np N citymatch eval ...` spreads the pairs
+# over the ranks. On when MPI is found, unless -DCITYMATCH_MPI=OFF.
+option(CITYMATCH_MPI "Spread eval pairs over MPI ranks" ON)
+if(CITYMATCH_MPI)
+  find_package(MPI COMPONENTS CXX)
+  if(MPI_CXX_FOUND)
+    target_link_libraries(citymatch PRIVATE MPI::MPI_CXX)
+    target_compile_definitions(citymatch PRIVATE CITYMATCH_WITH_MPI)
+    message(STATUS "citymatch: MPI on (${MPIEXEC_EXECUTABLE})")
+  else()
+    message(STATUS "citymatch: MPI not found, built without it")
+  endif()
+endif()
 
 if(CITYMATCH_BUILD_TESTS)
   enable_testing()
@@ -104,6 +117,11 @@ if(CITYMATCH_BUILD_TESTS)
   set_source_files_properties(${TEST_PATHS_SOURCE} PROPERTIES COMPILE_DEFINITIONS
     "CITYMATCH_BINARY_PATH=\"$<TARGET_FILE:citymatch>\";CITYMATCH_SHARED_PATH=\"${CMAKE_SOURCE_DIR}/../shared\";CITYMATCH_SOURCE_PATH=\"${CMAKE_SOURCE_DIR}\"")
   add_dependencies(citymatch_tests citymatch)
+  if(MPI_CXX_FOUND)
+    # Only the MPI test knows mpirun; the other test objects stay the same.
+    set_source_files_properties(${CMAKE_SOURCE_DIR}/src/citymatch/apps/mpi_eval_test.cc
+      PROPERTIES COMPILE_DEFINITIONS "CITYMATCH_TEST_MPIEXEC=\"${MPIEXEC_EXECUTABLE}\"")
+  endif()
   include(GoogleTest)
   gtest_discover_tests(citymatch_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 endif()

@@ -11,6 +11,7 @@ packages=(
   libcitygml-dev libproj-dev proj-data
   zlib1g-dev libjpeg62-turbo-dev libpng-dev libtiff-dev
   clang libclang-rt-dev
+  libopenmpi-dev openmpi-bin
 )
 
 if [ "$(id -u)" -eq 0 ]; then

@@ -9,9 +9,11 @@
 #include <memory>
 
 #include "citymatch/apps/commands.h"
+#include "citymatch/apps/mpi_eval.h"
 #include "citymatch/cache/feature_cache.h"
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
+#include "citymatch/core/machine.h"
 #include "citymatch/eval/hpatches_benchmark.h"
 #include "citymatch/eval/megadepth_benchmark.h"
 #include "citymatch/eval/output_paths.h"
@@ -72,6 +74,51 @@ void AddEstimatorOption(CLI::App* cmd, std::string* estimator, const std::string
       ->capture_default_str();
 }
 
+// Under mpirun: rank k evaluates shard k/N into OUT/ranks/k; the records
+// of every rank are gathered on rank 0, which then runs the eval over them
+// into OUT (true; `o` set for that), as `merge` does. Other ranks: false.
+// A rank that fails keeps what it finished; rank 0 names it.
+template <typename Options>
+bool RunMpiShards(Options* o, const std::function<EvalResult(const Options&)>& run) {
+  const int rank = MpiRank(), size = MpiSize();
+  const std::string out = o->out_dir;
+  const auto rank_dir = [&](int k) { return JoinPath(JoinPath(out, "ranks"), std::to_string(k)); };
+  Options shard = *o;
+  shard.shard_index = rank;
+  shard.shard_count = size;
+  shard.out_dir = rank_dir(rank);
+  shard.progress = o->progress && rank == 0;
+  shard.cores = std::max(1, CpuCores() / MpiLocalSize());
+  shard.write_extra = nullptr;
+  std::string payload;
+  try {
+    run(shard);
+    payload = nlohmann::json({{"files", PackShardFolder(shard.out_dir)}}).dump();
+  } catch (const std::exception& e) {
+    payload = nlohmann::json({{"error", e.what()}}).dump();
+  }
+  const std::vector<std::string> parts = MpiGatherToRoot(payload);
+  if (rank != 0) return false;
+  std::string failed;
+  std::vector<std::string> dirs;
+  for (int k = 0; k < size; ++k) {
+    const nlohmann::json p = nlohmann::json::parse(parts.at(k));
+    if (p.contains("error")) {
+      failed += "\n  rank " + std::to_string(k) + ": " + p["error"].get<std::string>();
+      continue;
+    }
+    UnpackShardFolder(p["files"].get<std::string>(), rank_dir(k));
+    dirs.push_back(rank_dir(k));
+  }
+  if (!failed.empty()) {
+    ThrowError("mpirun: ranks failed (the records the others finished are kept under " +
+               JoinPath(out, "ranks") + "; run again to resume):" + failed);
+  }
+  PrepareShardMerge(out, dirs);
+  o->cores = std::max(1, CpuCores() / MpiLocalSize());
+  return true;
+}
+
 // Runs one eval and reports what it wrote.
 template <typename Options>
 int RunEvalCommand(Benchmark benchmark, EvalState<Options> s,
@@ -97,6 +144,10 @@ int RunEvalCommand(Benchmark benchmark, EvalState<Options> s,
     if (s.out.empty()) ThrowError("--shard needs --out (the shard's folder)");
   }
   o.command = WithoutOutAndShard(CliArguments());
+  if (MpiSize() > 1) {
+    if (!s.shard.empty()) ThrowError("give --shard or run under mpirun, not both");
+    if (!RunMpiShards(&o, run)) return 0;  // a rank other than 0: its part is done
+  }
   const EvalResult r = run(o);
   if (o.shard_count > 1) {
     std::cout << "shard " << o.shard_index << "/" << o.shard_count << ": "

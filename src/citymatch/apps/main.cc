@@ -6,6 +6,7 @@
 #include <string>
 
 #include "citymatch/apps/cli.h"
+#include "citymatch/apps/mpi_eval.h"
 #include "citymatch/core/error.h"
 
 namespace {
@@ -29,6 +30,7 @@ std::string FilesystemMessage(const std::filesystem::filesystem_error& e) {
 // what no input can explain (a broken invariant of the program) is an
 // internal error, exit 2.
 int main(int argc, char** argv) {
+  const citymatch::MpiSession mpi(&argc, &argv);
   try {
     return citymatch::RunCli(argc, argv);
   } catch (const citymatch::Error& e) {

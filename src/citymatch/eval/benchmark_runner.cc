@@ -136,7 +136,8 @@ EvalResult RunEval(const Protocol& protocol, const EvalOptions& options) {
 
   RunTimingFacts facts;
   facts.threads =
-      ResolveRunThreads(options.jobs, options.threads, CpuCores(),
+      ResolveRunThreads(options.jobs, options.threads,
+                        options.cores > 0 ? options.cores : CpuCores(),
                         !MethodWeights(options.method, method_options.settings).empty());
   const ScopedRunThreads run_threads(facts.threads.threads);
   std::atomic<int> observed_threads{0};

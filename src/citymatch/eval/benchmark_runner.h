@@ -31,6 +31,7 @@ struct EvalOptions {
   // that jobs x threads = the cores (ResolveRunThreads in run_timing.h).
   int jobs = 0;
   int threads = 0;
+  int cores = 0;  // the cores this run may use; 0: all of the machine's
   // Recompute every pair and every cached value, and replace results of
   // another configuration in out_dir.
   bool overwrite = false;

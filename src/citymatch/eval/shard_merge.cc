@@ -158,4 +158,42 @@ std::vector<std::string> PrepareShardMerge(const std::string& out_dir,
   return first.manifest["command"].get<std::vector<std::string>>();
 }
 
+std::string PackShardFolder(const std::string& dir) {
+  nlohmann::json files = nlohmann::json::object();
+  const fs::path root(dir);
+  if (fs::exists(root / "shard.json"))
+    files["shard.json"] = ReadFile((root / "shard.json").string());
+  std::error_code ec;
+  for (const fs::directory_entry& config : fs::directory_iterator(root / "records", ec)) {
+    if (!config.is_directory()) continue;
+    for (const fs::directory_entry& e : fs::directory_iterator(config.path())) {
+      if (!e.is_regular_file()) continue;
+      const std::string ext = e.path().extension().string();
+      if (ext != ".json" && e.path().filename() != "config.txt") continue;
+      files[fs::relative(e.path(), root).generic_string()] = ReadFile(e.path().string());
+    }
+  }
+  return files.dump();
+}
+
+void UnpackShardFolder(const std::string& pack, const std::string& dir) {
+  nlohmann::json files;
+  try {
+    files = nlohmann::json::parse(pack);
+  } catch (const nlohmann::json::exception& e) {
+    ThrowError("shard pack: malformed records: " + std::string(e.what()));
+  }
+  if (!files.is_object()) ThrowError("shard pack: malformed records");
+  for (auto it = files.begin(); it != files.end(); ++it) {
+    const fs::path rel = fs::path(it.key()).lexically_normal();
+    if (rel.is_absolute() || rel.empty() || *rel.begin() == "..") {
+      ThrowError("shard pack: a file outside its folder: " + it.key());
+    }
+    if (!it->is_string()) ThrowError("shard pack: a malformed file: " + it.key());
+    const fs::path target = fs::path(dir) / rel;
+    CreateDirectories(target.parent_path().string());
+    WriteFileAtomic(target.string(), it->get<std::string>());
+  }
+}
+
 }  // namespace citymatch

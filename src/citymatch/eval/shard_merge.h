@@ -20,6 +20,12 @@ std::vector<std::string> PrepareShardMerge(const std::string& out_dir,
 // `args` without "--out V", "--out=V", "--shard V" and "--shard=V".
 std::vector<std::string> WithoutOutAndShard(const std::vector<std::string>& args);
 
+// A shard folder's manifest and records (not its cache) as one string, and
+// back into `dir` (Error for a malformed pack or a path leaving `dir`): how
+// MPI ranks send their shards to rank 0.
+std::string PackShardFolder(const std::string& dir);
+void UnpackShardFolder(const std::string& pack, const std::string& dir);
+
 // "K/N" with 0 <= K < N into (K, N); Error otherwise.
 void ParseShard(const std::string& text, int* index, int* count);
 

@@ -119,5 +119,25 @@ TEST(ShardMerge, TwoShardsGiveTheSingleProcessResult) {
                Error);
 }
 
+TEST(MpiShardPack, RoundTripAndPathsStayInside) {
+  ScopedTempDir tmp;
+  const std::string a = JoinPath(tmp.path(), "a"), b = JoinPath(tmp.path(), "b");
+  CreateDirectories(JoinPath(a, "records/k1/cache"));
+  WriteFileAtomic(JoinPath(a, "shard.json"), "{\"shard\": 1}\n");
+  WriteFileAtomic(JoinPath(a, "records/k1/config.txt"), "cfg\n");
+  WriteFileAtomic(JoinPath(a, "records/k1/3.json"), "{\"record\": 3}\n");
+  WriteFileAtomic(JoinPath(a, "records/k1/cache/x.feat"), "features");
+  UnpackShardFolder(PackShardFolder(a), b);
+  EXPECT_EQ(ReadFile(JoinPath(b, "shard.json")), "{\"shard\": 1}\n");
+  EXPECT_EQ(ReadFile(JoinPath(b, "records/k1/3.json")), "{\"record\": 3}\n");
+  EXPECT_EQ(ReadFile(JoinPath(b, "records/k1/config.txt")), "cfg\n");
+  EXPECT_FALSE(FileExists(JoinPath(b, "records/k1/cache/x.feat")));  // the cache stays
+  EXPECT_THROW(UnpackShardFolder("{\"../x\": \"y\"}", b), Error);
+  EXPECT_THROW(UnpackShardFolder("{\"/etc/x\": \"y\"}", b), Error);
+  EXPECT_THROW(UnpackShardFolder("[1]", b), Error);
+  EXPECT_THROW(UnpackShardFolder("{\"a\": 1}", b), Error);
+  EXPECT_THROW(UnpackShardFolder("not json", b), Error);
+}
+
 }  // namespace
 }  // namespace citymatch
