@@ -38,6 +38,9 @@ foreach(lib ${_citygml_libs})
   list(APPEND _citygml_fixed "${lib}")
 endforeach()
 set_target_properties(citygml::citygml PROPERTIES INTERFACE_LINK_LIBRARIES "${_citygml_fixed}")
+# Xerces-C, which libcitygml parses with, read directly for CityGML 3.0
+# (libcitygml reads 1.0/2.0 only).
+find_package(XercesC REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(PROJ REQUIRED IMPORTED_TARGET proj)
 # CRC-32 of checkpoint zip entries.
@@ -70,7 +73,7 @@ add_library(citymatch_lib STATIC ${CITYMATCH_SOURCES})
 set_target_properties(citymatch_lib PROPERTIES OUTPUT_NAME citymatch)
 target_include_directories(citymatch_lib PUBLIC ${CMAKE_SOURCE_DIR}/src ${CMAKE_BINARY_DIR}/generated)
 target_link_libraries(citymatch_lib PUBLIC ${OpenCV_LIBS} Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads ${TORCH_LIBRARIES}
-  citygml::citygml PkgConfig::PROJ ZLIB::ZLIB JPEG::JPEG PNG::PNG TIFF::TIFF)
+  citygml::citygml XercesC::XercesC PkgConfig::PROJ ZLIB::ZLIB JPEG::JPEG PNG::PNG TIFF::TIFF)
 target_compile_options(citymatch_lib PRIVATE -Wall -Wextra)
 
 file(GLOB APP_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/citymatch/apps/*.cc)

@@ -9,7 +9,7 @@
 # what they link are compiled (explicit lists below, not the layer globs),
 # instrumented with -fsanitize=fuzzer-no-link,address,undefined; the
 # targets link with -fsanitize=fuzzer,address,undefined. OpenCV, LibTorch,
-# libcitygml and PROJ are Debian's uninstrumented libraries.
+# libcitygml, Xerces-C and PROJ are Debian's uninstrumented libraries.
 cmake_minimum_required(VERSION 3.16)
 project(citymatch_fuzz LANGUAGES CXX)
 
@@ -46,6 +46,7 @@ foreach(lib ${_citygml_libs})
   list(APPEND _citygml_fixed "${lib}")
 endforeach()
 set_target_properties(citygml::citygml PROPERTIES INTERFACE_LINK_LIBRARIES "${_citygml_fixed}")
+find_package(XercesC REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(PROJ REQUIRED IMPORTED_TARGET proj)
 # The image checks run the formats' own decoders; zip CRCs use zlib.
@@ -75,10 +76,14 @@ add_library(fuzz_parsers STATIC
   ${SRC}/image/image_check_tiff_pnm.cc
   ${SRC}/citygml/city_model.cc
   ${SRC}/citygml/citygml_reader.cc
+  ${SRC}/citygml/citygml3_reader.cc
   ${SRC}/citygml/cityjson_reader.cc
   ${SRC}/citygml/crs.cc
   ${SRC}/citygml/json_input.cc
   ${SRC}/citygml/xml_guard.cc
+  ${SRC}/citygml/xml_tree.cc
+  ${SRC}/citygml/extract.cc
+  ${SRC}/core/staged_dir.cc
   ${SRC}/citygml/texture_coords_io.cc
   ${SRC}/citygml/texture_mapping.cc
   ${SRC}/rendering/renderer.cc
@@ -87,7 +92,7 @@ add_library(fuzz_parsers STATIC
   ${SRC}/datasets/tum_facade.cc)
 target_include_directories(fuzz_parsers PUBLIC ${CITYMATCH_ROOT}/src ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(fuzz_parsers PUBLIC ${OpenCV_LIBS} Eigen3::Eigen nlohmann_json::nlohmann_json
-  Threads::Threads citygml::citygml PkgConfig::PROJ ZLIB::ZLIB JPEG::JPEG PNG::PNG TIFF::TIFF)
+  Threads::Threads citygml::citygml XercesC::XercesC PkgConfig::PROJ ZLIB::ZLIB JPEG::JPEG PNG::PNG TIFF::TIFF)
 target_compile_options(fuzz_parsers PRIVATE ${FUZZ_COMPILE_FLAGS})
 
 # The checkpoint reader (zip and legacy pickle) needs LibTorch's tensors.
@@ -100,7 +105,7 @@ target_link_libraries(fuzz_checkpoint PUBLIC fuzz_parsers ${TORCH_LIBRARIES})
 target_compile_options(fuzz_checkpoint PRIVATE ${FUZZ_COMPILE_FLAGS})
 
 set(FUZZ_TARGETS seed_pairs calibrated_pairs cameras texture_coords cam_json cityjson citygml
-    image checkpoint)
+    citygml3 image checkpoint)
 foreach(name ${FUZZ_TARGETS})
   add_executable(${name}_fuzzer ${name}_fuzzer.cc fuzz_input.cc)
   target_compile_options(${name}_fuzzer PRIVATE ${FUZZ_COMPILE_FLAGS} -Wall -Wextra)

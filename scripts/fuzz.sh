@@ -15,8 +15,8 @@ cd "$(dirname "$0")/.."
 
 seconds="${1:-60}"
 shift || true
-all_targets=(seed_pairs calibrated_pairs cameras texture_coords cam_json cityjson citygml image
-  checkpoint)
+all_targets=(seed_pairs calibrated_pairs cameras texture_coords cam_json cityjson citygml citygml3
+  image checkpoint)
 targets=("$@")
 [ ${#targets[@]} -eq 0 ] && targets=("${all_targets[@]}")
 
@@ -45,7 +45,7 @@ echo "fuzz.sh: built the fuzz targets in $(($(date +%s) - build_start)) s"
 max_len_of() {
   case "$1" in
     seed_pairs | calibrated_pairs | cameras | cam_json) echo 4096 ;;
-    citygml | image) echo 16384 ;;
+    citygml | citygml3 | image) echo 16384 ;;
     *) echo 8192 ;;
   esac
 }

@@ -8,7 +8,7 @@ packages=(
   libopencv-dev libeigen3-dev nlohmann-json3-dev libcli11-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   libtorch-dev libopenblas0-pthread
-  libcitygml-dev libproj-dev proj-data
+  libcitygml-dev libxerces-c-dev libproj-dev proj-data python3
   zlib1g-dev libjpeg62-turbo-dev libpng-dev libtiff-dev
   clang libclang-rt-dev
 )

@@ -51,7 +51,8 @@ struct CityModel {
   std::vector<std::string> warnings;
 };
 
-// Reads CityGML 1.0/2.0 (libcitygml) or CityJSON 1.0-2.0 (by extension:
+// Reads CityGML 1.0/2.0 (libcitygml), CityGML 3.0 (Xerces-C, by the root
+// element's namespace) or CityJSON 1.0-2.0 (by extension:
 // .json / .city.json / .cityjson, else by a leading '{'). Throws Error naming
 // the file for unreadable or malformed input; per-object problems become
 // warnings (also logged).

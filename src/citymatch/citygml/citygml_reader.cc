@@ -30,6 +30,7 @@
 #include "citymatch/citygml/city_model.h"
 #include "citymatch/citygml/reader_util.h"
 #include "citymatch/citygml/xml_guard.h"
+#include "citymatch/citygml/xml_tree.h"
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
 #include "citymatch/core/log.h"
@@ -355,6 +356,21 @@ CityModel ReadCityGml(const std::string& path) {
   const std::string text = ReadFile(path);
   // Before Xerces sees it: no entity expansion, no external DTD.
   CheckXmlIsSafe(path, text);
+  // The version from the root element's namespace: 3.0 is read here, 1.0
+  // and 2.0 (and roots without a CityGML namespace, which libcitygml
+  // reports) by libcitygml.
+  const XmlRootInfo root = FindXmlRoot(text);
+  const std::string kCityGmlNs = "http://www.opengis.net/citygml/";
+  if (root.ns.rfind(kCityGmlNs, 0) == 0) {
+    const std::string version = root.ns.substr(kCityGmlNs.size());
+    if (version == "3.0") return ReadCityGml3(path, text);
+    if (version != "1.0" && version != "2.0") {
+      ThrowInputError(path, root.line,
+                      "unknown CityGML version: the root element " + root.qname +
+                          " is in namespace '" + root.ns +
+                          "'; citymatch reads CityGML 1.0, 2.0 and 3.0");
+    }
+  }
   CityModel model;
   model.file = path;
   model.format = "CityGML";

@@ -22,7 +22,15 @@ bool PathInsideFolder(const std::string& folder, const std::string& path);
 // Error naming it, instead of exhausting memory.
 constexpr unsigned long long kMaxCityGmlBytes = 4ull << 30;
 constexpr unsigned long long kMaxCityJsonBytes = 1ull << 30;
+// CityGML 3.0 is read into an element tree (xml_tree.h) of a few times the
+// text's size.
+constexpr unsigned long long kMaxCityGml3Bytes = 1ull << 30;
 void CheckModelFileSize(const std::string& path, unsigned long long max_bytes);
+
+// CityGML 3.0 (citygml3_reader.cc): `text` is the contents of `path`,
+// already passed by CheckXmlIsSafe. ReadCityGml dispatches to it on the
+// root element's namespace.
+CityModel ReadCityGml3(const std::string& path, const std::string& text);
 
 // Appends the warning to model->warnings and logs it.
 void AddModelWarning(CityModel* model, const std::string& warning);
