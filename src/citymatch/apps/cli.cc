@@ -53,6 +53,7 @@ int RunCli(int argc, char** argv) {
   AddBenchCommands(&app, &commands);
   AddCompareCommand(&app, &commands);
   AddDemoCommand(&app, &commands);
+  AddHelpExamples(&app);
 
   try {
     app.parse(argc, argv);

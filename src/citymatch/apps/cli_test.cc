@@ -41,6 +41,50 @@ TEST(Cli, VersionAndHelpOnEverySubcommand) {
   }
 }
 
+// The subcommand names a --help lists (CLI11: a "SUBCOMMANDS:" header, then
+// one indented "name  description" line each).
+std::vector<std::string> ListedSubcommands(const std::string& help) {
+  std::vector<std::string> names;
+  bool in_list = false;
+  for (const std::string& line : SplitLines(help)) {
+    if (line.rfind("SUBCOMMANDS:", 0) == 0 || line.rfind("Subcommands:", 0) == 0) {
+      in_list = true;
+      continue;
+    }
+    if (!in_list) continue;
+    if (line.rfind("  ", 0) != 0 || line.size() < 3 || line[2] == ' ') {
+      in_list = !line.empty() && line[0] == ' ';
+      continue;
+    }
+    names.push_back(SplitWhitespace(line).front());
+  }
+  return names;
+}
+
+// Every command's --help ends with an example that runs that command.
+TEST(Cli, EveryHelpHasAnExample) {
+  std::vector<std::string> todo = {""};
+  int walked = 0;
+  while (!todo.empty()) {
+    const std::string path = todo.back();
+    todo.pop_back();
+    const RunResult h = RunCitymatch(path + (path.empty() ? "" : " ") + "--help");
+    ASSERT_EQ(h.exit_code, 0) << path << ": " << h.output;
+    ++walked;
+    const size_t at = h.output.find("\nExample:\n  citymatch ");
+    ASSERT_NE(at, std::string::npos) << "'" << path << " --help' has no example:\n" << h.output;
+    EXPECT_NE(h.output.find(path, at), std::string::npos)
+        << "the example of '" << path << "' does not run it:\n"
+        << h.output.substr(at);
+    for (const std::string& sub : ListedSubcommands(h.output)) {
+      todo.push_back(path.empty() ? sub : path + " " + sub);
+    }
+  }
+  // The program, its 10 commands and the 10 subcommands of eval (3),
+  // weights (3), citygml (1) and bench (3).
+  EXPECT_GE(walked, 21);
+}
+
 TEST(Cli, MethodsListsTheClassicalMethodsAndTheOracle) {
   const RunResult r = RunCitymatch("methods");
   EXPECT_EQ(r.exit_code, 0);

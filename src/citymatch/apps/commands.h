@@ -29,6 +29,9 @@ void AddBenchCommands(CLI::App* app, CommandList* commands);    // bench extract
 void AddCompareCommand(CLI::App* app, CommandList* commands);
 void AddMethodsCommand(CLI::App* app, CommandList* commands);
 void AddDemoCommand(CLI::App* app, CommandList* commands);
+// Sets the "Example:" footer of the program and of every subcommand
+// (help_examples.cc); call once all commands are added.
+void AddHelpExamples(CLI::App* app);
 
 // --set KEY=VALUE (repeatable) and its parse into method settings.
 void AddSetOption(CLI::App* cmd, std::vector<std::string>* sets);

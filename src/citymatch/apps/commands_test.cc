@@ -15,6 +15,7 @@
 #include "citymatch/core/test_util.h"
 #include "citymatch/datasets/tum_facade.h"
 #include "citymatch/image/image.h"
+#include "citymatch/nn/weights.h"
 
 namespace citymatch {
 namespace {
@@ -224,6 +225,18 @@ TEST(CommandWeights, ListStatesAndFetchWithoutNetwork) {
   EXPECT_EQ(state["aliked-n16"], "ok");
   EXPECT_EQ(state["superpoint"], "reconstruction");
   EXPECT_EQ(state["disk"], "missing");
+  // Every row has the model's official checksum, URL and licence.
+  EXPECT_NE(r.output.find("sha256 (official)"), std::string::npos) << r.output;
+  for (const WeightInfo& info : WeightManifest()) {
+    std::string row;
+    for (const std::string& line : SplitLines(r.output)) {
+      if (line.rfind(info.name + " ", 0) == 0) row = line;
+    }
+    ASSERT_FALSE(row.empty()) << info.name << " missing from:\n" << r.output;
+    EXPECT_NE(row.find(info.url), std::string::npos) << row;
+    EXPECT_NE(row.find(info.licence), std::string::npos) << row;
+    EXPECT_NE(row.find(info.sha256.empty() ? "unknown" : info.sha256), std::string::npos) << row;
+  }
   ScopedTempDir home;
   r = RunCitymatchWith("HOME=" + home.path() + " ", "weights fetch nosuch");
   EXPECT_EQ(r.exit_code, 1) << r.output;
@@ -266,12 +279,50 @@ TEST(CommandDemo, ClassicalMethodsAndTheOracleWithoutWeights) {
   ASSERT_GE(t.size(), 3u) << r.output;
   EXPECT_EQ(t[1], "2");       // pairs
   EXPECT_EQ(t[2], "1.0000");  // first AUC
-  EXPECT_NE(r.output.find("not run: superpoint+lightglue: weights for superpoint missing"),
-            std::string::npos)
-      << r.output;
+  // The learned methods without weights: one line naming them, one hint,
+  // not one message per method.
+  std::string not_run;
+  for (const std::string& line : SplitLines(r.output)) {
+    if (line.rfind("not run", 0) == 0) {
+      EXPECT_TRUE(not_run.empty()) << "a second not-run line: " << line;
+      not_run = line;
+    }
+  }
+  EXPECT_EQ(not_run.rfind("not run (weights missing): ", 0), 0u) << r.output;
+  for (const char* m : {"superpoint+lightglue", "aliked+lightglue", "xfeat+lighterglue"}) {
+    EXPECT_NE(not_run.find(m), std::string::npos) << m << " in: " << not_run;
+  }
+  EXPECT_EQ(r.output.find("is in none of"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("`citymatch weights list`"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("--weights-dir"), std::string::npos) << r.output;
   for (const char* m : {"sift_flann", "orb_nn", "akaze_nn", "oracle"}) {
     EXPECT_TRUE(FileExists(JoinPath(out, std::string("results/tum_") + m + "/summary.json"))) << m;
   }
+}
+
+}  // namespace
+}  // namespace citymatch
+
+namespace citymatch {
+namespace {
+
+// Without --out and --plot the plot lands in the current folder: the
+// command says so, with the full path.
+TEST(CommandCompare, DefaultPlotPathIsPrintedInFull) {
+  ScopedTempDir tmp;
+  nlohmann::json summary = {{"benchmark", "tum"}, {"method", "sift+flann"}, {"num_pairs", 1}};
+  for (const char* k : {"auc_R@1deg", "auc_R@3deg", "auc_R@10deg", "auc_t@0.5m", "auc_t@1m",
+                        "auc_t@5m", "ransac_success"}) {
+    summary[k] = 0.5;
+  }
+  tmp.Write("run/summary.json", summary.dump());
+  tmp.Write("run/pairs.jsonl", "{\"center_error\": 0.2}\n");
+  const RunResult r = RunCitymatchWith("cd '" + tmp.path() + "' && ", "compare run");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const std::string png = (fs::canonical(tmp.path()) / "compare.png").string();
+  EXPECT_TRUE(FileExists(png));
+  EXPECT_NE(r.output.find("wrote the error-curve plot to " + png), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("compare.png in the current folder"), std::string::npos) << r.output;
 }
 
 }  // namespace

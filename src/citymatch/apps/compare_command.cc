@@ -1,4 +1,5 @@
 // citymatch compare
+#include <filesystem>
 #include <iostream>
 #include <memory>
 
@@ -26,7 +27,15 @@ int RunCompare(const CompareState& s) {
   }
   const std::string png = ComparePlotPath(s.out, s.plot);
   WriteComparePlot(s.dirs, png);
-  std::cout << "wrote " << png << "\n";
+  // The plot's path in full: without --out and --plot it lands in the
+  // current folder, which the user did not name.
+  const std::string shown = std::filesystem::absolute(png).lexically_normal().string();
+  if (s.out.empty() && s.plot.empty()) {
+    std::cout << "wrote the error-curve plot to " << shown
+              << " (the default without --out or --plot: compare.png in the current folder)\n";
+  } else {
+    std::cout << "wrote the error-curve plot to " << shown << "\n";
+  }
   return 0;
 }
 

@@ -489,17 +489,30 @@ WeightStatus CheckWeights(const std::string& name) {
 }
 
 std::string WeightsListTable() {
-  std::ostringstream out;
-  char line[512];
-  std::snprintf(line, sizeof(line), "%-22s %-15s %-28s %s\n", "name", "state", "file", "where");
-  out << line;
+  // One row per model: state and file first (scripts read them), then the
+  // official checksum, the folder the file was found in, the download
+  // address and the licence (free text, last). Columns as wide as their
+  // longest cell.
+  std::vector<std::vector<std::string>> rows = {
+      {"name", "state", "file", "sha256 (official)", "found in", "url", "licence"}};
   for (const WeightInfo& info : WeightManifest()) {
     const WeightStatus st = CheckWeights(info.name);
     const std::string file = st.path.empty() ? info.file : fs::path(st.path).filename().string();
-    const std::string where = st.path.empty() ? info.url : fs::path(st.path).parent_path().string();
-    std::snprintf(line, sizeof(line), "%-22s %-15s %-28s %s\n", info.name.c_str(), st.state.c_str(),
-                  file.c_str(), where.c_str());
-    out << line;
+    const std::string where = st.path.empty() ? "-" : fs::path(st.path).parent_path().string();
+    rows.push_back({info.name, st.state, file, info.sha256.empty() ? "unknown" : info.sha256, where,
+                    info.url, info.licence});
+  }
+  std::vector<size_t> width(rows.front().size(), 0);
+  for (const auto& row : rows) {
+    for (size_t c = 0; c < row.size(); ++c) width[c] = std::max(width[c], row[c].size());
+  }
+  std::ostringstream out;
+  for (const auto& row : rows) {
+    for (size_t c = 0; c < row.size(); ++c) {
+      out << row[c];
+      if (c + 1 < row.size()) out << std::string(width[c] - row[c].size() + 2, ' ');
+    }
+    out << "\n";
   }
   return out.str();
 }
