@@ -309,6 +309,16 @@ TEST(CityGml3Defects, XlinkFanOutIsBounded) {
   EXPECT_TRUE(Contains(e, "geometry references (xlink:href) expand to more than")) << e;
 }
 
+// Above 1 GiB a 3.0 file is refused from its head, before it is read (a
+// sparse file: no disk space used).
+TEST(CityGml3Defects, FileAboveTheSizeLimitIsRefusedUnread) {
+  ScopedTempDir dir;
+  const std::string path = dir.Write("huge.gml", Wall3(kSquare, kSquareSt));
+  fs::resize_file(path, (1ull << 30) + 1);
+  const std::string e = ErrorOf([&] { ReadCityModel(path); });
+  EXPECT_TRUE(Contains(e, path + ": 1024 MiB, larger than the 1024 MiB this reader accepts")) << e;
+}
+
 TEST(CityGml3Defects, UnknownVersionIsAnErrorNamingTheNamespace) {
   ScopedTempDir dir;
   std::string text = Wall3(kSquare, kSquareSt);

@@ -21,6 +21,8 @@
 
 #include <algorithm>
 #include <cctype>
+#include <filesystem>
+#include <fstream>
 #include <map>
 #include <mutex>
 #include <regex>
@@ -353,6 +355,20 @@ std::string SrsName(const citygml::CityModel& city, const std::string& text) {
 CityModel ReadCityGml(const std::string& path) {
   if (!FileExists(path)) ThrowError(path + ": CityGML file not found");
   CheckModelFileSize(path, kMaxCityGmlBytes);
+  {
+    // A 3.0 file above its (smaller) limit is refused from its head, before
+    // the whole text is read.
+    std::error_code ec;
+    if (std::filesystem::file_size(path, ec) > kMaxCityGml3Bytes && !ec) {
+      std::ifstream in(path, std::ios::binary);
+      std::string head(1 << 20, '\0');
+      in.read(&head[0], static_cast<std::streamsize>(head.size()));
+      head.resize(static_cast<size_t>(in.gcount()));
+      if (FindXmlRoot(head).ns == "http://www.opengis.net/citygml/3.0") {
+        CheckModelFileSize(path, kMaxCityGml3Bytes);
+      }
+    }
+  }
   const std::string text = ReadFile(path);
   // Before Xerces sees it: no entity expansion, no external DTD.
   CheckXmlIsSafe(path, text);
