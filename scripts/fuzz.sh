@@ -77,7 +77,8 @@ for t in "${targets[@]}"; do
     # fuzz/lsan.supp); checking for leaks after each such input costs a full
     # LeakSanitizer scan and cut the rate to ~10 exec/s. The check at exit
     # still covers the whole run, suppressions applied.
-    citygml) extra=(-detect_leaks=0) ;;
+    # citygml3's mutations that drop the 3.0 namespace reach libcitygml too.
+    citygml | citygml3) extra=(-detect_leaks=0) ;;
     # OpenCV's imread prints a line to stderr for every rejected file;
     # sanitizer and libFuzzer reports still reach the log.
     image) extra=(-close_fd_mask=2) ;;
@@ -89,7 +90,7 @@ for t in "${targets[@]}"; do
   # suppressed libcitygml leak (~80 kB per malformed file) would otherwise
   # pile up past the RSS limit (2.5 GB after ~30k inputs, 40 s at 800/s).
   chunk="$seconds"
-  [ "$t" = citygml ] && [ "$chunk" -gt 15 ] && chunk=15
+  case "$t" in citygml | citygml3) [ "$chunk" -gt 15 ] && chunk=15 ;; esac
   rc=0 execs=0 elapsed=0 procs=0
   : >"$log"
   while [ "$rc" -eq 0 ] && [ "$elapsed" -lt "$seconds" ]; do

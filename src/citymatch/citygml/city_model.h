@@ -26,8 +26,9 @@ struct SurfaceTexture {
 };
 
 struct Surface {
-  // Unique per polygon: the CityGML polygon gml:id (generated
-  // "<surface_id>_<k>" when it has none); in CityJSON
+  // Unique per polygon: the CityGML polygon gml:id (when it has none,
+  // generated: by libcitygml for 1.0/2.0, "genID_<file>_<line>_<column>";
+  // for 3.0 "<surface_id or building_id>_<k>"); in CityJSON
   // "<object id>_g<geometry index>_s<surface index>".
   std::string id;
   std::string surface_id;   // thematic surface (WallSurface ...) id, may be empty

@@ -90,7 +90,9 @@ bool ParseNumbers(const std::string& text, std::vector<T>* out, std::string* bad
     const char* tok = p;
     while (p < end && !(*p == ' ' || *p == '\t' || *p == '\r' || *p == '\n')) ++p;
     T v{};
-    const auto r = std::from_chars(tok, p, v);
+    // from_chars takes no leading '+', which xs:double allows.
+    const char* start = (p - tok > 1 && *tok == '+') ? tok + 1 : tok;
+    const auto r = std::from_chars(start, p, v);
     if (r.ec != std::errc() || r.ptr != p || !std::isfinite(v)) {
       *bad = std::string(tok, std::min<size_t>(p - tok, 40));
       return false;

@@ -105,7 +105,7 @@ TEST(CityGml3, ReadsTheTestBuildingAsTheSchemaDefinesIt) {
   EXPECT_EQ(w1.ring_ids, (std::vector<std::string>{"W1_ring", "W1_hole"}));
   ASSERT_EQ(w1.rings[0].size(), 5u);  // closed, as written
   EXPECT_EQ(w1.rings[0][2], Eigen::Vector3d(690010, 5336000, 506));
-  EXPECT_EQ(w1.rings[1][1], Eigen::Vector3d(690004, 5336000, 504));
+  EXPECT_EQ(w1.rings[1][1], Eigen::Vector3d(690004, 5336000, 504));  // "+504" in the file
   ASSERT_EQ(w1.textures.size(), 1u);
   EXPECT_EQ(w1.textures[0].theme, "rgbTexture");
   EXPECT_EQ(w1.textures[0].image_uri, "tex/wall.png");

@@ -37,7 +37,7 @@
                   </gml:exterior>
                   <gml:interior>
                     <gml:LinearRing gml:id="W1_hole">
-                      <gml:posList>690004 5336000 502 690004 5336000 504 690006 5336000 504 690006 5336000 502 690004 5336000 502</gml:posList>
+                      <gml:posList>690004 5336000 502 690004 5336000 +504 690006 5336000 504 690006 5336000 502 690004 5336000 502</gml:posList>
                     </gml:LinearRing>
                   </gml:interior>
                 </gml:Polygon>
