@@ -15,8 +15,8 @@ cd "$(dirname "$0")/.."
 
 seconds="${1:-60}"
 shift || true
-all_targets=(seed_pairs calibrated_pairs cameras texture_coords cam_json cityjson citygml image
-  checkpoint)
+all_targets=(seed_pairs calibrated_pairs cameras texture_coords cam_json cityjson citygml citygml3
+  image checkpoint)
 targets=("$@")
 [ ${#targets[@]} -eq 0 ] && targets=("${all_targets[@]}")
 
@@ -45,7 +45,7 @@ echo "fuzz.sh: built the fuzz targets in $(($(date +%s) - build_start)) s"
 max_len_of() {
   case "$1" in
     seed_pairs | calibrated_pairs | cameras | cam_json) echo 4096 ;;
-    citygml | image) echo 16384 ;;
+    citygml | citygml3 | image) echo 16384 ;;
     *) echo 8192 ;;
   esac
 }
@@ -77,7 +77,8 @@ for t in "${targets[@]}"; do
     # fuzz/lsan.supp); checking for leaks after each such input costs a full
     # LeakSanitizer scan and cut the rate to ~10 exec/s. The check at exit
     # still covers the whole run, suppressions applied.
-    citygml) extra=(-detect_leaks=0) ;;
+    # citygml3's mutations that drop the 3.0 namespace reach libcitygml too.
+    citygml | citygml3) extra=(-detect_leaks=0) ;;
     # OpenCV's imread prints a line to stderr for every rejected file;
     # sanitizer and libFuzzer reports still reach the log.
     image) extra=(-close_fd_mask=2) ;;
@@ -89,7 +90,7 @@ for t in "${targets[@]}"; do
   # suppressed libcitygml leak (~80 kB per malformed file) would otherwise
   # pile up past the RSS limit (2.5 GB after ~30k inputs, 40 s at 800/s).
   chunk="$seconds"
-  [ "$t" = citygml ] && [ "$chunk" -gt 15 ] && chunk=15
+  case "$t" in citygml | citygml3) [ "$chunk" -gt 15 ] && chunk=15 ;; esac
   rc=0 execs=0 elapsed=0 procs=0
   : >"$log"
   while [ "$rc" -eq 0 ] && [ "$elapsed" -lt "$seconds" ]; do

@@ -61,6 +61,7 @@ int RunCli(int argc, char** argv) {
   AddCompareCommand(&app, &commands);
   AddDemoCommand(&app, &commands);
   AddMergeCommand(&app, &commands);
+  AddHelpExamples(&app);
 
   try {
     app.parse(argc, argv);

@@ -34,6 +34,9 @@ void AddMergeCommand(CLI::App* app, CommandList* commands);  // merge OUT SHARD.
 // The arguments of this invocation (without the program name), as RunCli
 // received them.
 const std::vector<std::string>& CliArguments();
+// Sets the "Example:" footer of the program and of every subcommand
+// (help_examples.cc); call once all commands are added.
+void AddHelpExamples(CLI::App* app);
 
 // --set KEY=VALUE (repeatable) and its parse into method settings.
 void AddSetOption(CLI::App* cmd, std::vector<std::string>* sets);

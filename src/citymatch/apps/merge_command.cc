@@ -22,11 +22,6 @@ void AddMergeCommand(CLI::App* app, CommandList* commands) {
   cmd->add_option("shards", s->shards, "the shards' --out folders, all N of them")
       ->required()
       ->expected(1, -1);
-  cmd->footer(
-      "Example:\n"
-      "  citymatch eval hpatches --data D --method sift+flann --shard 0/2 --out r/s0\n"
-      "  citymatch eval hpatches --data D --method sift+flann --shard 1/2 --out r/s1\n"
-      "  citymatch merge r/hpatches_sift r/s0 r/s1");
   commands->push_back({cmd, [s] {
                          std::vector<std::string> args = PrepareShardMerge(s->out, s->shards);
                          args.push_back("--out");

@@ -21,6 +21,8 @@
 
 #include <algorithm>
 #include <cctype>
+#include <filesystem>
+#include <fstream>
 #include <map>
 #include <mutex>
 #include <regex>
@@ -30,6 +32,7 @@
 #include "citymatch/citygml/city_model.h"
 #include "citymatch/citygml/reader_util.h"
 #include "citymatch/citygml/xml_guard.h"
+#include "citymatch/citygml/xml_tree.h"
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
 #include "citymatch/core/log.h"
@@ -352,9 +355,38 @@ std::string SrsName(const citygml::CityModel& city, const std::string& text) {
 CityModel ReadCityGml(const std::string& path) {
   if (!FileExists(path)) ThrowError(path + ": CityGML file not found");
   CheckModelFileSize(path, kMaxCityGmlBytes);
+  {
+    // A 3.0 file above its (smaller) limit is refused from its head, before
+    // the whole text is read.
+    std::error_code ec;
+    if (std::filesystem::file_size(path, ec) > kMaxCityGml3Bytes && !ec) {
+      std::ifstream in(path, std::ios::binary);
+      std::string head(1 << 20, '\0');
+      in.read(&head[0], static_cast<std::streamsize>(head.size()));
+      head.resize(static_cast<size_t>(in.gcount()));
+      if (FindXmlRoot(head).ns == "http://www.opengis.net/citygml/3.0") {
+        CheckModelFileSize(path, kMaxCityGml3Bytes);
+      }
+    }
+  }
   const std::string text = ReadFile(path);
   // Before Xerces sees it: no entity expansion, no external DTD.
   CheckXmlIsSafe(path, text);
+  // The version from the root element's namespace: 3.0 is read here, 1.0
+  // and 2.0 (and roots without a CityGML namespace, which libcitygml
+  // reports) by libcitygml.
+  const XmlRootInfo root = FindXmlRoot(text);
+  const std::string kCityGmlNs = "http://www.opengis.net/citygml/";
+  if (root.ns.rfind(kCityGmlNs, 0) == 0) {
+    const std::string version = root.ns.substr(kCityGmlNs.size());
+    if (version == "3.0") return ReadCityGml3(path, text);
+    if (version != "1.0" && version != "2.0") {
+      ThrowInputError(path, root.line,
+                      "unknown CityGML version: the root element " + root.qname +
+                          " is in namespace '" + root.ns +
+                          "'; citymatch reads CityGML 1.0, 2.0 and 3.0");
+    }
+  }
   CityModel model;
   model.file = path;
   model.format = "CityGML";
