@@ -20,6 +20,8 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 QUIET)
 find_package(Threads REQUIRED)
+# Boost.Geometry's R-tree (header-only; Debian libboost-dev) indexes facades.
+find_package(Boost 1.74 REQUIRED)
 # LibTorch (Debian libtorch-dev) for the learned extractors and matchers.
 find_package(Torch REQUIRED)
 # CityGML reading (libcitygml) and coordinate transformations (PROJ).
@@ -69,7 +71,7 @@ configure_file(${CMAKE_SOURCE_DIR}/src/citymatch/core/version.h.in
 add_library(citymatch_lib STATIC ${CITYMATCH_SOURCES})
 set_target_properties(citymatch_lib PROPERTIES OUTPUT_NAME citymatch)
 target_include_directories(citymatch_lib PUBLIC ${CMAKE_SOURCE_DIR}/src ${CMAKE_BINARY_DIR}/generated)
-target_link_libraries(citymatch_lib PUBLIC ${OpenCV_LIBS} Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads ${TORCH_LIBRARIES}
+target_link_libraries(citymatch_lib PUBLIC ${OpenCV_LIBS} Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads ${TORCH_LIBRARIES} Boost::headers
   citygml::citygml PkgConfig::PROJ ZLIB::ZLIB JPEG::JPEG PNG::PNG TIFF::TIFF)
 target_compile_options(citymatch_lib PRIVATE -Wall -Wextra)
 

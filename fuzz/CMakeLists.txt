@@ -83,6 +83,7 @@ add_library(fuzz_parsers STATIC
   ${SRC}/citygml/texture_mapping.cc
   ${SRC}/rendering/renderer.cc
   ${SRC}/datasets/calibrated_pairs.cc
+  ${SRC}/datasets/facade_index.cc
   ${SRC}/datasets/facade_set.cc
   ${SRC}/datasets/tum_facade.cc)
 target_include_directories(fuzz_parsers PUBLIC ${CITYMATCH_ROOT}/src ${CMAKE_CURRENT_SOURCE_DIR})

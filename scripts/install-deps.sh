@@ -9,6 +9,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   libtorch-dev libopenblas0-pthread
   libcitygml-dev libproj-dev proj-data
+  libboost-dev
   zlib1g-dev libjpeg62-turbo-dev libpng-dev libtiff-dev
   clang libclang-rt-dev
 )

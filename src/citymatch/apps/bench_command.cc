@@ -1,14 +1,16 @@
-// citymatch bench extract | match | render
+// citymatch bench extract | match | render | facades
 #include <cstdio>
 #include <iostream>
 #include <memory>
 #include <opencv2/core.hpp>
 
 #include "citymatch/apps/commands.h"
+#include "citymatch/core/file_util.h"
 #include "citymatch/core/timer.h"
 #include "citymatch/datasets/facade_set.h"
 #include "citymatch/datasets/tum_facade.h"
 #include "citymatch/eval/bench.h"
+#include "citymatch/localization/localize_internal.h"
 #include "citymatch/rendering/renderer.h"
 
 namespace citymatch {
@@ -86,6 +88,58 @@ int RunBenchRender(const BenchRenderOptions& o) {
   return 0;
 }
 
+struct BenchFacadesOptions {
+  std::string facades;
+  std::string cameras;  // priors at these camera centres; default DIR/cameras.txt
+  int repeat = 3;
+  int priors = 50;
+  double prior_radius_m = 20.0;
+  double candidate_range_m = 60.0;
+};
+
+// Loading a facades folder (texture_coords.json, facades.json, the image
+// walk, the index) and localize's candidate selection at priors, through
+// the index and by testing every facade.
+int RunBenchFacades(const BenchFacadesOptions& o) {
+  FacadeSet set;
+  const BenchTimes load =
+      TimeRuns(o.repeat, [&] { set = LoadFacadeSet(o.facades, /*require_images=*/false); });
+  const BenchTimes index = TimeRuns(o.repeat, [&] { BuildFacadeIndex(set); });
+  std::printf("facades: %zu (%zu with texture images)\n", set.faces.size(), set.image_paths.size());
+  std::cout << FormatBenchTimes("load (texture_coords.json, facades.json, images, index)", load)
+            << FormatBenchTimes("index build alone", index);
+  const std::string cameras_file =
+      o.cameras.empty() ? JoinPath(o.facades, "cameras.txt") : o.cameras;
+  if (FileExists(cameras_file) && o.priors > 0) {
+    const std::vector<CameraListEntry> cams = ReadCameraList(cameras_file);
+    LocalizeOptions lo;
+    lo.has_prior = true;
+    lo.prior_radius_m = o.prior_radius_m;
+    lo.candidate_range_m = o.candidate_range_m;
+    const size_t step = std::max<size_t>(1, cams.size() / o.priors);
+    for (CandidateSearch search : {CandidateSearch::kIndex, CandidateSearch::kBruteForce}) {
+      long long tested = 0, found = 0;
+      int runs = 0;
+      Timer t;
+      for (size_t c = 0; c < cams.size() && runs < o.priors; c += step, ++runs) {
+        lo.prior_position = cams[c].cam_from_world.Center();
+        const localize_internal::Candidates cand =
+            localize_internal::SelectCandidates(set, lo, search);
+        tested += cand.facades_tested;
+        found += static_cast<long long>(cand.names.size());
+      }
+      std::printf(
+          "localize candidates (%s), %d priors: %.3f ms per prior, %.1f facades touched, "
+          "%.1f candidates\n",
+          search == CandidateSearch::kIndex ? "index" : "brute force", runs,
+          runs ? 1e3 * t.ElapsedSeconds() / runs : 0.0, runs ? double(tested) / runs : 0.0,
+          runs ? double(found) / runs : 0.0);
+    }
+  }
+  std::printf("peak RSS %.1f MiB\n", PeakRssMiB());
+  return 0;
+}
+
 }  // namespace
 
 void AddBenchCommands(CLI::App* app, CommandList* commands) {
@@ -134,6 +188,26 @@ void AddBenchCommands(CLI::App* app, CommandList* commands) {
       ->check(AtLeast(1))
       ->capture_default_str();
   commands->push_back({render, [ro] { return RunBenchRender(*ro); }});
+
+  auto fo = std::make_shared<BenchFacadesOptions>();
+  CLI::App* facades = bench->add_subcommand(
+      "facades", "time to load a facades folder and to find localize's candidates at priors");
+  facades->add_option("--facades", fo->facades, "facades folder")->required();
+  facades->add_option("--cameras", fo->cameras,
+                      "cameras file whose centres are the priors (default: FACADES/cameras.txt)");
+  facades->add_option("--repeat", fo->repeat, "timed loads")
+      ->check(AtLeast(1))
+      ->capture_default_str();
+  facades->add_option("--priors", fo->priors, "priors (cameras spread over the list)")
+      ->check(AtLeast(0))
+      ->capture_default_str();
+  facades->add_option("--prior-radius", fo->prior_radius_m, "m")
+      ->check(AtLeast(0))
+      ->capture_default_str();
+  facades->add_option("--candidate-range", fo->candidate_range_m, "m")
+      ->check(AtLeast(0))
+      ->capture_default_str();
+  commands->push_back({facades, [fo] { return RunBenchFacades(*fo); }});
   commands->push_back(
       {extract, [s] { return RunBench(*s, s->extract, BenchExtract, FormatBenchExtract); }});
   commands->push_back(

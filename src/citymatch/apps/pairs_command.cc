@@ -11,16 +11,21 @@ namespace {
 struct PairsState {
   PairSelectionOptions options;
   std::string measure = "facade";
+  std::string candidates = "index";
 };
 
-int RunPairs(PairSelectionOptions o, const std::string& measure) {
+int RunPairs(PairSelectionOptions o, const std::string& measure, const std::string& candidates) {
   o.visible_measure = ParseVisibleMeasure(measure);
+  o.candidate_search = ParseCandidateSearch(candidates);
   const PairSelectionReport r = RunPairsSelection(o);
   std::cout << "pairs: " << r.pairs.size() << " of " << r.num_facades << " facades x "
             << r.num_cameras << " cameras; rejected: " << r.rejected_behind << " behind, "
             << r.rejected_distance << " too far, " << r.rejected_angle << " too oblique, "
-            << r.rejected_visible << " too little visible, " << r.rejected_occluded
-            << " occluded\nwrote " << o.out_file << "\n";
+            << r.rejected_visible << " too little visible, " << r.rejected_occluded << " occluded, "
+            << r.rejected_outside_view << " outside the view (index)\n"
+            << "visibility tests: " << r.visibility_tests
+            << ", faces in z-buffers: " << r.occluders_rasterised << "\nwrote " << o.out_file
+            << "\n";
   return 0;
 }
 
@@ -53,7 +58,12 @@ void AddPairsCommand(CLI::App* app, CommandList* commands) {
                   "image the facade covers")
       ->check(CLI::IsMember({"facade", "image"}))
       ->capture_default_str();
-  commands->push_back({cmd, [s] { return RunPairs(s->options, s->measure); }});
+  cmd->add_option("--candidates", s->candidates,
+                  "index: facades and occluders from the R-tree of facade boxes (the camera's "
+                  "view region); brute-force: every facade with every camera (same pairs)")
+      ->check(CLI::IsMember({"index", "brute-force"}))
+      ->capture_default_str();
+  commands->push_back({cmd, [s] { return RunPairs(s->options, s->measure, s->candidates); }});
 }
 
 }  // namespace citymatch

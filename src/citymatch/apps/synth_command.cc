@@ -15,12 +15,38 @@ struct SynthState {
   uint64_t seed = 0;
   double min_coverage = 0.02;
   bool procedural = false;
+  int city = 0;
+  int cameras = -1;
+  int texture_size = 64;
+  bool no_textures = false;
 };
+
+int RunCity(const SynthState& s) {
+  SynthCityOptions o;
+  o.out_dir = s.out;
+  o.seed = s.seed;
+  o.num_buildings = s.city;
+  o.num_cameras = s.cameras;
+  o.texture_long_side = s.texture_size;
+  o.write_textures = !s.no_textures;
+  const SynthCityReport r = SynthesizeCity(o);
+  std::cout << "wrote a city of " << r.buildings << " buildings (" << r.walls << " textured walls, "
+            << r.extent_x_m << " x " << r.extent_y_m << " m) and " << r.cameras << " cameras to "
+            << s.out << "\n";
+  return 0;
+}
 
 int RunSynth(const SynthState& s) {
   if (s.procedural == !s.from.empty()) {
     ThrowError("synth: give exactly one of --from PAIRS_FILE or --procedural");
   }
+  if ((s.city > 0 || s.cameras >= 0 || s.no_textures) && !s.procedural) {
+    ThrowError("synth: --city, --cameras and --no-textures go with --procedural");
+  }
+  if ((s.cameras >= 0 || s.no_textures) && s.city == 0) {
+    ThrowError("synth: --cameras and --no-textures go with --city N");
+  }
+  if (s.city > 0) return RunCity(s);
   if (s.procedural) {
     SynthProceduralOptions o;
     o.out_dir = s.out;
@@ -53,6 +79,17 @@ void AddSynthCommand(CLI::App* app, CommandList* commands) {
   cmd->add_option("--from", s->from, "seed-layout pairs file whose poses and textures to render");
   cmd->add_flag("--procedural", s->procedural,
                 "generate textures, a street scene and a trajectory (needs no input)");
+  cmd->add_option("--city", s->city,
+                  "with --procedural: a city of N box buildings (4 textured walls each) on a "
+                  "street grid and a camera list along its streets, for city-scale measurements")
+      ->check(CLI::Range(1, 10000000));
+  cmd->add_option("--cameras", s->cameras, "with --city: cameras along the streets (default N/2.5)")
+      ->check(AtLeast(0));
+  cmd->add_option("--texture-size", s->texture_size, "with --city: long side of each wall texture")
+      ->check(CLI::Range(8, 4096))
+      ->capture_default_str();
+  cmd->add_flag("--no-textures", s->no_textures,
+                "with --city: write texture_coords.json, facades.json and cameras.txt only");
   cmd->add_option("--out", s->out, "output dataset folder")->required();
   cmd->add_option("--max-pairs", s->max_pairs, "stop after writing N pairs (0: all)")
       ->check(AtLeast(0))

@@ -51,31 +51,106 @@ int LineOfJsonKey(const std::string& text, const std::string& key, int occurrenc
   return 0;
 }
 
-nlohmann::json ParseJsonInput(const std::string& file, const std::string& text) {
-  using nlohmann::json;
-  // The keys of each open object, and how often each key was seen so far
-  // (which occurrence in the text a duplicate is).
-  std::vector<std::set<std::string>> open;
-  std::unordered_map<std::string, int> occurrences;
-  auto callback = [&](int /*depth*/, json::parse_event_t event, json& parsed) {
-    if (event == json::parse_event_t::object_start) {
-      open.emplace_back();
-    } else if (event == json::parse_event_t::object_end) {
-      if (!open.empty()) open.pop_back();
-    } else if (event == json::parse_event_t::key && !open.empty()) {
-      const std::string& key = parsed.get_ref<const std::string&>();
-      const int n = ++occurrences[key];
-      if (!open.back().insert(key).second) {
-        ThrowInputError(file, LineOfJsonKey(text, key, n),
-                        "duplicate key \"" + key +
-                            "\" in one object (which one counts would be "
-                            "a guess)");
-      }
+JsonKeyLines::JsonKeyLines(const std::string& text) {
+  int line = 1;
+  size_t i = 0;
+  const size_t n = text.size();
+  while (i < n) {
+    const char c = text[i];
+    if (c == '\n') {
+      ++line;
+      ++i;
+      continue;
+    }
+    if (c != '"') {
+      ++i;
+      continue;
+    }
+    // A string token: its raw content up to the closing quote.
+    const size_t start = i + 1;
+    const int start_line = line;
+    size_t j = start;
+    while (j < n && text[j] != '"') {
+      if (text[j] == '\\') ++j;  // the escaped character
+      if (j < n && text[j] == '\n') ++line;
+      ++j;
+    }
+    const size_t end = std::min(j, n);
+    size_t after = end + 1;
+    while (after < n && std::isspace(static_cast<unsigned char>(text[after]))) {
+      if (text[after] == '\n') ++line;
+      ++after;
+    }
+    if (after < n && text[after] == ':') {
+      lines_.emplace(text.substr(start, end - start), start_line);
+    }
+    i = after;
+  }
+}
+
+int JsonKeyLines::Line(const std::string& key) const {
+  const auto it = lines_.find(key);
+  return it == lines_.end() ? 0 : it->second;
+}
+
+namespace {
+
+// A SAX pass that only checks keys: the DOM parser's callback variant
+// cannot do it at scale, as nlohmann's callback parser scans the parent
+// object at every object end (quadratic in a texture_coords.json's entries).
+// Stops quietly at a syntax error, which the DOM parse then reports.
+class DuplicateKeyCheck : public nlohmann::json_sax<nlohmann::json> {
+ public:
+  DuplicateKeyCheck(const std::string& file, const std::string& text) : file_(file), text_(text) {}
+
+  bool null() override { return true; }
+  bool boolean(bool) override { return true; }
+  bool number_integer(number_integer_t) override { return true; }
+  bool number_unsigned(number_unsigned_t) override { return true; }
+  bool number_float(number_float_t, const string_t&) override { return true; }
+  bool string(string_t&) override { return true; }
+  bool binary(binary_t&) override { return true; }
+  bool start_object(std::size_t) override {
+    open_.emplace_back();
+    return true;
+  }
+  bool key(string_t& key) override {
+    const int n = ++occurrences_[key];
+    if (!open_.empty() && !open_.back().insert(key).second) {
+      ThrowInputError(file_, LineOfJsonKey(text_, key, n),
+                      "duplicate key \"" + key +
+                          "\" in one object (which one counts would be "
+                          "a guess)");
     }
     return true;
-  };
+  }
+  bool end_object() override {
+    if (!open_.empty()) open_.pop_back();
+    return true;
+  }
+  bool start_array(std::size_t) override { return true; }
+  bool end_array() override { return true; }
+  bool parse_error(std::size_t, const std::string&, const nlohmann::detail::exception&) override {
+    return false;
+  }
+
+ private:
+  const std::string& file_;
+  const std::string& text_;
+  // The keys of each open object, and how often each key was seen so far
+  // (which occurrence in the text a duplicate is).
+  std::vector<std::set<std::string>> open_;
+  std::unordered_map<std::string, int> occurrences_;
+};
+
+}  // namespace
+
+nlohmann::json ParseJsonInput(const std::string& file, const std::string& text) {
+  using nlohmann::json;
+  DuplicateKeyCheck check(file, text);
+  json::sax_parse(text, &check);
   try {
-    return json::parse(text, callback);
+    return json::parse(text);
   } catch (const json::parse_error& e) {
     ThrowInputError(file, LineOfByte(text, e.byte > 0 ? e.byte - 1 : 0),
                     "malformed JSON (byte " + std::to_string(e.byte) + "): " + e.what());

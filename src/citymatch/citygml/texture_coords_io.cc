@@ -137,19 +137,28 @@ std::map<std::string, TexturedFace> ReadTextureCoords(const std::string& json_fi
                     "expected a JSON object keyed by texture file name, found " +
                         std::string(root.type_name()));
   }
+  // Linear in the file: the lines of all keys from one pass, and the
+  // entries arrive in key order (nlohmann's object is a std::map), so each
+  // goes in at the end of `faces`.
+  const JsonKeyLines key_lines(text);
   std::map<std::string, TexturedFace> faces;
   for (auto it = root.begin(); it != root.end(); ++it) {
-    const int line = LineOfJsonKey(text, it.key());
+    const int line = key_lines.Line(it.key());
     TexturedFace face = ParseEntry(json_file, line, it.key(), it.value());
     CheckRing(json_file, line, face);
     WarnStOutsideUnitSquare(json_file, line, face);
-    faces.emplace(it.key(), std::move(face));
+    faces.emplace_hint(faces.end(), it.key(), std::move(face));
   }
   return faces;
 }
 
 std::string FormatTextureCoords(const std::map<std::string, TexturedFace>& faces) {
-  nlohmann::ordered_json root = nlohmann::ordered_json::object();
+  // The text of nlohmann::ordered_json's dump(4), written entry by entry:
+  // building an ordered_json costs a linear key search per insertion,
+  // quadratic at city scale.
+  if (faces.empty()) return "{}\n";
+  std::string out = "{\n";
+  bool first = true;
   for (const auto& [name, face] : faces) {
     std::string st, xyz;
     for (const Eigen::Vector2d& p : face.st) {
@@ -158,9 +167,13 @@ std::string FormatTextureCoords(const std::map<std::string, TexturedFace>& faces
     for (const Eigen::Vector3d& p : face.xyz) {
       for (int i = 0; i < 3; ++i) xyz += (xyz.empty() ? "" : " ") + FormatRoundTrip(p(i));
     }
-    root[name] = {{"st", st}, {"xyz", xyz}};
+    if (!first) out += ",\n";
+    first = false;
+    out += "    " + nlohmann::json(name).dump() +
+           ": {\n        \"st\": " + nlohmann::json(st).dump() +
+           ",\n        \"xyz\": " + nlohmann::json(xyz).dump() + "\n    }";
   }
-  return root.dump(4) + "\n";
+  return out + "\n}\n";
 }
 
 nlohmann::json ReadRawTextureCoords(const std::string& json_file) {

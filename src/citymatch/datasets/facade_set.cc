@@ -5,13 +5,15 @@
 #include <cmath>
 #include <filesystem>
 #include <limits>
+#include <set>
 
 #include "citymatch/citygml/json_input.h"
 #include "citymatch/citygml/texture_coords_io.h"
 #include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
-#include "citymatch/core/utf8.h"
 #include "citymatch/core/log.h"
+#include "citymatch/core/utf8.h"
+#include "citymatch/geometry/polygon.h"
 #include "citymatch/geometry/pose_io.h"
 #include "citymatch/image/image.h"
 
@@ -86,7 +88,27 @@ FacadeSet LoadFacadeSet(const std::string& dir, bool require_images) {
       ThrowError(extra + ": expected a JSON object or array");
     }
   }
+  set.index = BuildFacadeIndex(set);
   return set;
+}
+
+std::vector<std::vector<Eigen::Vector3d>> FacadeRings(const FacadeSet& set) {
+  std::vector<std::vector<Eigen::Vector3d>> rings;
+  rings.reserve(set.faces.size());
+  for (const auto& [name, face] : set.faces) rings.push_back(OpenRing(face.xyz));
+  return rings;
+}
+
+std::shared_ptr<const FacadeIndex> BuildFacadeIndex(const FacadeSet& set) {
+  std::vector<std::string> names;
+  names.reserve(set.faces.size());
+  for (const auto& [name, face] : set.faces) names.push_back(name);
+  return std::make_shared<const FacadeIndex>(FacadeRings(set), std::move(names));
+}
+
+std::shared_ptr<const FacadeIndex> FacadeIndexOf(const FacadeSet& set) {
+  if (set.index && set.index->size() == set.faces.size()) return set.index;
+  return BuildFacadeIndex(set);
 }
 
 RenderModel LoadRenderModel(const FacadeSet& set, const std::vector<std::string>& only,
@@ -94,10 +116,11 @@ RenderModel LoadRenderModel(const FacadeSet& set, const std::vector<std::string>
   for (const std::string& name : only) {
     if (!set.faces.count(name)) ThrowError(set.root + ": no facade '" + name + "' to render");
   }
+  const std::set<std::string> wanted(only.begin(), only.end());
   const std::string coords = JoinPath(set.root, "texture_coords.json");
   RenderModel model;
   for (const auto& [name, face] : set.faces) {
-    if (!only.empty() && std::find(only.begin(), only.end(), name) == only.end()) continue;
+    if (!wanted.empty() && !wanted.count(name)) continue;
     std::string problem;
     cv::Mat texture;
     try {

@@ -1,11 +1,13 @@
 #pragma once
 
 #include <map>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
 #include "citymatch/citygml/texture_mapping.h"
+#include "citymatch/datasets/facade_index.h"
 #include "citymatch/geometry/camera.h"
 #include "citymatch/geometry/rigid3d.h"
 #include "citymatch/rendering/renderer.h"
@@ -22,6 +24,10 @@ struct FacadeSet {
   std::map<std::string, TexturedFace> faces;        // keyed by texture basename
   std::map<std::string, std::string> image_paths;   // basename -> path relative to root
   nlohmann::json extra = nlohmann::json::object();  // facades.json entries by basename
+  // R-tree over the faces' ring boxes, face i = the i-th entry of `faces`
+  // (name order); LoadFacadeSet builds it. Use FacadeIndexOf, which builds
+  // one for a set assembled by hand.
+  std::shared_ptr<const FacadeIndex> index;
 
   // Path of the texture image below root; Error naming the basename when the
   // texture was not found.
@@ -34,6 +40,13 @@ struct FacadeSet {
 // A malformed facades.json is an error too (a half-read file must not
 // silently change the selection).
 FacadeSet LoadFacadeSet(const std::string& dir, bool require_images);
+
+// An index of set.faces, with their names.
+std::shared_ptr<const FacadeIndex> BuildFacadeIndex(const FacadeSet& set);
+// set.index when it matches set.faces (one box per face), else a new index.
+std::shared_ptr<const FacadeIndex> FacadeIndexOf(const FacadeSet& set);
+// The faces' open rings in name order (the index's numbering).
+std::vector<std::vector<Eigen::Vector3d>> FacadeRings(const FacadeSet& set);
 
 // The facades as a render model: every face of texture_coords.json,
 // textured where its image is below the folder, else an occluder (the seed

@@ -73,4 +73,33 @@ struct SynthProceduralOptions {
 
 SynthReport SynthesizeProcedural(const SynthProceduralOptions& options);
 
+// A procedural city for measuring at city scale (`citymatch synth
+// --procedural --city N --out DIR`): a grid of blocks, each with two rows of
+// box buildings along its streets, every wall textured (a small procedural
+// texture of its own), and a camera list along the streets. Writes the
+// facades folder (facade/city/..., texture_coords.json, facades.json) and
+// cameras.txt (the camera images are not rendered: a city's worth would
+// take hours). Deterministic from the seed.
+struct SynthCityOptions {
+  std::string out_dir;
+  uint64_t seed = 0;
+  int num_buildings = 100;  // 4 textured walls each
+  int num_cameras = -1;     // -1: num_buildings / 2.5 (10^4 for 10^5 walls)
+  int texture_long_side = 64;
+  bool write_textures = true;  // off: texture_coords.json etc. only
+  int image_width = 1280;
+  int image_height = 960;
+  double focal_px = 1100.0;
+  double origin_easting = 691000.0;
+  double origin_northing = 5336000.0;
+  double ground_height = 515.0;
+};
+
+struct SynthCityReport {
+  int buildings = 0, walls = 0, cameras = 0;
+  double extent_x_m = 0, extent_y_m = 0;  // of the block grid
+};
+
+SynthCityReport SynthesizeCity(const SynthCityOptions& options);
+
 }  // namespace citymatch

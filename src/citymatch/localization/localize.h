@@ -90,6 +90,12 @@ struct LocalizeOptions {
   double max_rotation_std_deg = 3.0;
   double max_condition = 1e12;  // of the scaled J^T J
 
+  // Render reference, with a prior: the render model holds the faces whose
+  // box comes within prior_radius + this of the prior (found in the facade
+  // index), so a city model costs only its textures around the camera;
+  // beyond that, a facade is a few pixels wide or hidden. 0: every face.
+  double render_range_m = 500.0;
+
   // Loaded once by a caller that localizes many images (a trajectory):
   // used instead of reading facades_dir again. Null: read here.
   std::shared_ptr<const FacadeSet> facade_set;
@@ -115,6 +121,9 @@ struct LocalizeResult {
   Eigen::Vector3d center = Eigen::Vector3d::Zero();  // camera centre, model CRS
   std::vector<FacadeLocalizeStats> facades;          // the candidates, in name order
   int num_candidates = 0;
+  // Texture reference: facades whose ring candidate selection looked at
+  // (with a prior, only those near it, found in the facade index).
+  int num_facades_tested = 0;
   int num_correspondences = 0;
   int num_inliers = 0;
   double rmse_px = 0.0;  // inliers, final pose

@@ -17,6 +17,23 @@ namespace citymatch {
 namespace localize_internal {
 namespace {
 
+// The faces a render at (and near) the prior needs: with a prior and a
+// render range, those near it (the facade index), else all.
+std::shared_ptr<const RenderModel> NearModel(const LocalizeOptions& options,
+                                             const FacadeSet& facades) {
+  if (!options.has_prior || !(options.render_range_m > 0)) {
+    return std::make_shared<const RenderModel>(LoadRenderModel(facades));
+  }
+  const std::shared_ptr<const FacadeIndex> index = FacadeIndexOf(facades);
+  std::vector<std::string> near;
+  for (int i :
+       index->NearPoint(options.prior_position, options.prior_radius_m + options.render_range_m)) {
+    near.push_back(index->name(i));
+  }
+  if (near.empty()) return std::make_shared<const RenderModel>();
+  return std::make_shared<const RenderModel>(LoadRenderModel(facades, near));
+}
+
 // The render reference: render at the prior, match, verify per face, PnP;
 // re-render at the estimate until it stops moving.
 class RenderLocalizer {
@@ -26,9 +43,7 @@ class RenderLocalizer {
       : options_(options),
         camera_(camera),
         image_(image),
-        model_ptr_(options.render_model
-                       ? options.render_model
-                       : std::make_shared<const RenderModel>(LoadRenderModel(facades))),
+        model_ptr_(options.render_model ? options.render_model : NearModel(options, facades)),
         model_(*model_ptr_) {
     MethodOptions mo = LocalizeMethodOptions(options);
     match_options_.max_side = mo.resize;  // the crops are capped at the reference size

@@ -19,44 +19,6 @@ namespace citymatch {
 namespace localize_internal {
 namespace {
 
-// The facades a localization matches against: those with a texture and a
-// texture mapping, and, with a prior, near it and facing it. A facade
-// without a mapping (no seed basis) is skipped with a warning naming it:
-// its matches would have no world points, and one such facade must not
-// stop the run.
-struct Candidates {
-  std::vector<std::string> names;
-  std::vector<Eigen::Vector3d> normals, points;  // one ring point each
-};
-
-Candidates SelectCandidates(const FacadeSet& facades, const LocalizeOptions& options) {
-  Candidates c;
-  for (const auto& [name, face] : facades.faces) {
-    if (!facades.image_paths.count(name)) continue;
-    try {
-      TextureMapping::Seed(face);
-    } catch (const Error& e) {
-      LogWarning(JoinPath(facades.root, "texture_coords.json") + ": facade '" + name +
-                 "' skipped (no texture mapping): " + e.what());
-      continue;
-    }
-    const std::vector<Eigen::Vector3d> ring = OpenRing(face.xyz);
-    const Eigen::Vector3d normal = RingNormal(ring);
-    if (options.has_prior) {
-      if (DistanceToPolygon(ring, options.prior_position) >
-          options.prior_radius_m + options.candidate_range_m) {
-        continue;
-      }
-      // Facing: some point of the prior ball is on the facade's front side.
-      if (normal.dot(options.prior_position - ring[0]) < -options.prior_radius_m) continue;
-    }
-    c.names.push_back(name);
-    c.normals.push_back(normal);
-    c.points.push_back(ring[0]);
-  }
-  return c;
-}
-
 // The image turned clockwise by `deg` (0, 90, 180, 270).
 cv::Mat TurnImage(const cv::Mat& image, int deg) {
   if (deg == 0) return image;
@@ -300,6 +262,7 @@ LocalizeResult LocalizeTextures(const LocalizeOptions& options, const FacadeSet&
   result.seconds_extract = extract;
   result.seconds_match = match;
   result.num_candidates = static_cast<int>(candidates.names.size());
+  result.num_facades_tested = candidates.facades_tested;
   if (!options.viz_file.empty()) {
     WritePicture(options, facades, camera, image, candidates, kept, result);
   }

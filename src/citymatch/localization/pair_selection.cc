@@ -3,7 +3,9 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
+#include <iterator>
 #include <limits>
+#include <memory>
 #include <opencv2/imgproc.hpp>
 
 #include "citymatch/core/error.h"
@@ -59,6 +61,11 @@ FacadeVisibility ComputeFacadeVisibility(const std::vector<Eigen::Vector3d>& rin
   const std::vector<Eigen::Vector3d> clipped = ClipPolygonNearPlane(cam, kVisibilityNearPlane);
   if (clipped.size() < 3) return v;
   v.partly_in_front = true;
+  v.min_depth_m = v.max_depth_m = clipped[0].z();
+  for (const Eigen::Vector3d& x : clipped) {
+    v.min_depth_m = std::min(v.min_depth_m, x.z());
+    v.max_depth_m = std::max(v.max_depth_m, x.z());
+  }
   const std::vector<Eigen::Vector2d> img = ProjectPinhole(clipped, camera.K);
   v.projected_area_px = std::abs(SignedArea2d(img));
   v.image_polygon = ClipPolygonToBox(img, -0.5, -0.5, camera.width - 0.5, camera.height - 0.5);
@@ -69,68 +76,117 @@ FacadeVisibility ComputeFacadeVisibility(const std::vector<Eigen::Vector3d>& rin
   return v;
 }
 
+CandidateSearch ParseCandidateSearch(const std::string& name) {
+  if (name == "index") return CandidateSearch::kIndex;
+  if (name == "brute-force") return CandidateSearch::kBruteForce;
+  ThrowError("unknown candidate search '" + name + "' (expected index or brute-force)");
+}
+
 std::vector<FaceOcclusion> ComputeOcclusion(const std::vector<std::vector<Eigen::Vector3d>>& rings,
                                             const Camera& camera, const Rigid3d& cam_from_world,
                                             int raster_long_side) {
+  std::vector<int> all(rings.size());
+  for (size_t i = 0; i < rings.size(); ++i) all[i] = static_cast<int>(i);
+  return ComputeOcclusion(rings, all, camera, cam_from_world, raster_long_side);
+}
+
+std::vector<FaceOcclusion> ComputeOcclusion(const std::vector<std::vector<Eigen::Vector3d>>& rings,
+                                            const std::vector<int>& subset, const Camera& camera,
+                                            const Rigid3d& cam_from_world, int raster_long_side) {
   const int long_side = std::max(camera.width, camera.height);
   const double s = raster_long_side > 0 ? std::min(1.0, double(raster_long_side) / long_side) : 1.0;
   const cv::Size size(std::max(1, static_cast<int>(std::ceil(camera.width * s))),
                       std::max(1, static_cast<int>(std::ceil(camera.height * s))));
-  cv::Mat depth(size, CV_64F, cv::Scalar(std::numeric_limits<double>::infinity()));
-  cv::Mat label(size, CV_32S, cv::Scalar(-1));
-  std::vector<long> pixels(rings.size(), 0), wins(rings.size(), 0);
+  const cv::Rect image_rect(0, 0, size.width, size.height);
+  const size_t n = subset.size();
+  std::vector<long> pixels(n, 0), wins(n, 0);
   const Eigen::Matrix3d k_inv = camera.K.inverse();
-  std::vector<cv::Mat> masks(rings.size());
-  std::vector<cv::Rect> rois(rings.size());
-  for (size_t f = 0; f < rings.size(); ++f) {
-    const FacadeVisibility v = ComputeFacadeVisibility(rings[f], camera, cam_from_world);
+  // Each face's mask covers only its bounding rectangle (a whole-image mask
+  // per face costs more than the face itself), drawn with the points moved
+  // by whole pixels, which cv::fillPoly's fixed-point rasterisation
+  // reproduces exactly.
+  constexpr int kShift = 8;
+  std::vector<cv::Mat> masks(n);
+  std::vector<cv::Rect> rois(n);
+  std::vector<Eigen::Vector3d> normals(n);
+  std::vector<double> plane_d(n), z_min(n), z_max(n);
+  cv::Rect used;
+  for (size_t i = 0; i < n; ++i) {
+    const std::vector<Eigen::Vector3d>& ring = rings[subset[i]];
+    const FacadeVisibility v = ComputeFacadeVisibility(ring, camera, cam_from_world);
     if (v.image_polygon.size() < 3) continue;
-    const std::vector<Eigen::Vector3d> open = OpenRing(rings[f]);
+    const std::vector<Eigen::Vector3d> open = OpenRing(ring);
     // Plane in camera coordinates: n . x = d.
-    const Eigen::Vector3d n = cam_from_world.rotation * RingNormal(open);
-    const double d = n.dot(cam_from_world * open[0]);
-    constexpr int kShift = 8;
+    normals[i] = cam_from_world.rotation * RingNormal(open);
+    plane_d[i] = normals[i].dot(cam_from_world * open[0]);
+    z_min[i] = v.min_depth_m;
+    z_max[i] = v.max_depth_m;
     std::vector<cv::Point> pts;
+    int x0 = std::numeric_limits<int>::max(), y0 = x0, x1 = std::numeric_limits<int>::min(),
+        y1 = x1;
     for (const Eigen::Vector2d& p : v.image_polygon) {
       const Eigen::Vector2d q = (p.array() + 0.5) * s - 0.5;  // raster pixel coordinates
       pts.emplace_back(static_cast<int>(std::lround(q.x() * (1 << kShift))),
                        static_cast<int>(std::lround(q.y() * (1 << kShift))));
+      x0 = std::min(x0, pts.back().x >> kShift);
+      y0 = std::min(y0, pts.back().y >> kShift);
+      x1 = std::max(x1, pts.back().x >> kShift);
+      y1 = std::max(y1, pts.back().y >> kShift);
     }
-    cv::Mat mask = cv::Mat::zeros(size, CV_8U);
+    const cv::Rect box = cv::Rect(x0 - 1, y0 - 1, x1 - x0 + 3, y1 - y0 + 3) & image_rect;
+    if (box.empty()) continue;
+    for (cv::Point& p : pts) p -= cv::Point(box.x << kShift, box.y << kShift);
+    cv::Mat mask = cv::Mat::zeros(box.size(), CV_8U);
     const cv::Point* ptr = pts.data();
     const int np = static_cast<int>(pts.size());
     cv::fillPoly(mask, &ptr, &np, 1, cv::Scalar(255), cv::LINE_8, kShift);
-    const cv::Rect roi = cv::boundingRect(mask);
-    for (int y = roi.y; y < roi.y + roi.height; ++y) {
-      const uchar* m = mask.ptr<uchar>(y);
-      double* z = depth.ptr<double>(y);
-      int* l = label.ptr<int>(y);
-      for (int x = roi.x; x < roi.x + roi.width; ++x) {
-        if (!m[x]) continue;
-        ++pixels[f];
-        const Eigen::Vector3d ray =
-            k_inv * Eigen::Vector3d((x + 0.5) / s - 0.5, (y + 0.5) / s - 0.5, 1);
-        const double denom = n.dot(ray);
-        // A grazing pixel of the polygon's own edge: treat as at infinity
-        // rather than dividing by ~0.
-        const double zf = std::abs(denom) > 1e-12 ? d / denom * ray.z() : 1e300;
-        if (zf < z[x]) {
-          z[x] = zf;
-          l[x] = static_cast<int>(f);
+    const cv::Rect in_mask = cv::boundingRect(mask);
+    if (in_mask.empty()) continue;
+    rois[i] = in_mask + box.tl();
+    masks[i] = mask(in_mask);
+    used = used.empty() ? rois[i] : (used | rois[i]);
+  }
+  if (!used.empty()) {
+    // The z-buffer spans only the pixels some face covers.
+    cv::Mat depth(used.size(), CV_64F, cv::Scalar(std::numeric_limits<double>::infinity()));
+    cv::Mat label(used.size(), CV_32S, cv::Scalar(-1));
+    for (size_t i = 0; i < n; ++i) {
+      if (masks[i].empty()) continue;
+      const cv::Rect& roi = rois[i];
+      const Eigen::Vector3d& nrm = normals[i];
+      for (int y = roi.y; y < roi.y + roi.height; ++y) {
+        const uchar* m = masks[i].ptr<uchar>(y - roi.y);
+        double* z = depth.ptr<double>(y - used.y);
+        int* l = label.ptr<int>(y - used.y);
+        for (int x = roi.x; x < roi.x + roi.width; ++x) {
+          if (!m[x - roi.x]) continue;
+          ++pixels[i];
+          const Eigen::Vector3d ray =
+              k_inv * Eigen::Vector3d((x + 0.5) / s - 0.5, (y + 0.5) / s - 0.5, 1);
+          const double denom = nrm.dot(ray);
+          // A grazing pixel of the polygon's own edge: its far end rather
+          // than a division by ~0.
+          const double zf = std::abs(denom) > 1e-12 ? plane_d[i] / denom * ray.z() : z_max[i];
+          const double zc = std::min(std::max(zf, z_min[i]), z_max[i]);
+          const int ux = x - used.x;
+          if (zc < z[ux]) {
+            z[ux] = zc;
+            l[ux] = static_cast<int>(i);
+          }
         }
       }
     }
-  }
-  for (int y = 0; y < size.height; ++y) {
-    const int* l = label.ptr<int>(y);
-    for (int x = 0; x < size.width; ++x) {
-      if (l[x] >= 0) ++wins[l[x]];
+    for (int y = 0; y < used.height; ++y) {
+      const int* l = label.ptr<int>(y);
+      for (int x = 0; x < used.width; ++x) {
+        if (l[x] >= 0) ++wins[l[x]];
+      }
     }
   }
-  std::vector<FaceOcclusion> out(rings.size());
-  for (size_t f = 0; f < rings.size(); ++f) {
-    if (pixels[f] > 0) out[f].unoccluded_fraction = static_cast<double>(wins[f]) / pixels[f];
-    out[f].visible_area_px = wins[f] / (s * s);
+  std::vector<FaceOcclusion> out(n);
+  for (size_t i = 0; i < n; ++i) {
+    if (pixels[i] > 0) out[i].unoccluded_fraction = static_cast<double>(wins[i]) / pixels[i];
+    out[i].visible_area_px = wins[i] / (s * s);
   }
   return out;
 }
@@ -162,10 +218,31 @@ PairSelectionReport SelectPairs(const FacadeSet& facades,
     names.push_back(name);
     rings.push_back(OpenRing(face.xyz));
   }
+  const bool use_index = options.candidate_search == CandidateSearch::kIndex;
+  const std::shared_ptr<const FacadeIndex> index = use_index ? FacadeIndexOf(facades) : nullptr;
+  std::vector<int> all(rings.size());
+  for (size_t f = 0; f < rings.size(); ++f) all[f] = static_cast<int>(f);
+  const double inf = std::numeric_limits<double>::infinity();
+  const double max_distance = options.max_distance_m > 0 ? options.max_distance_m : inf;
+  auto measure = [&](const FacadeVisibility& x) {
+    return options.visible_measure == VisibleMeasure::kImageCoverage ? x.image_coverage
+                                                                     : x.facade_fraction;
+  };
   for (size_t c = 0; c < cameras.size(); ++c) {
     const CameraListEntry& cam = cameras[c];
-    std::vector<FaceOcclusion> occlusion;  // computed lazily: the z-buffer is the slow part
-    for (size_t f = 0; f < rings.size(); ++f) {
+    std::vector<int> candidates;
+    if (use_index) {
+      candidates = index->InView(
+          ViewRegion(cam.camera, cam.cam_from_world, kVisibilityNearPlane, inf, max_distance));
+      report.rejected_outside_view += static_cast<long long>(rings.size() - candidates.size());
+    }
+    const std::vector<int>& tested = use_index ? candidates : all;
+    report.visibility_tests += static_cast<long long>(tested.size());
+    // Pass 1: the tests without occlusion; the survivors wait for the depth
+    // test, which needs to know how deep they reach.
+    std::vector<std::pair<int, FacadeVisibility>> passed;
+    double deepest = 0;
+    for (int f : tested) {
       FacadeVisibility v = ComputeFacadeVisibility(rings[f], cam.camera, cam.cam_from_world);
       const bool in_front =
           options.require_whole_ring_in_front ? v.whole_ring_in_front : v.partly_in_front;
@@ -181,20 +258,40 @@ PairSelectionReport SelectPairs(const FacadeSet& facades,
         ++report.rejected_angle;
         continue;
       }
-      auto measure = [&](const FacadeVisibility& x) {
-        return options.visible_measure == VisibleMeasure::kImageCoverage ? x.image_coverage
-                                                                         : x.facade_fraction;
-      };
       if (measure(v) < options.min_visible) {
         ++report.rejected_visible;
         continue;
       }
+      deepest = std::max(deepest, v.max_depth_m);
+      passed.emplace_back(f, std::move(v));
+    }
+    // Pass 2: the depth test against the faces that can cover them.
+    std::vector<FaceOcclusion> occlusion;
+    std::vector<int> occluders;
+    if (options.occlusion && !passed.empty()) {
+      if (use_index) {
+        occluders = index->InView(
+            ViewRegion(cam.camera, cam.cam_from_world, kVisibilityNearPlane, deepest));
+        // The candidates themselves are in that region; kept even if round-off
+        // said otherwise.
+        std::vector<int> merged;
+        std::vector<int> own;
+        for (const auto& p : passed) own.push_back(p.first);
+        std::set_union(occluders.begin(), occluders.end(), own.begin(), own.end(),
+                       std::back_inserter(merged));
+        occluders.swap(merged);
+      } else {
+        occluders = all;
+      }
+      report.occluders_rasterised += static_cast<long long>(occluders.size());
+      occlusion = ComputeOcclusion(rings, occluders, cam.camera, cam.cam_from_world,
+                                   options.raster_long_side);
+    }
+    for (auto& [f, v] : passed) {
       if (options.occlusion) {
-        if (occlusion.empty()) {
-          occlusion =
-              ComputeOcclusion(rings, cam.camera, cam.cam_from_world, options.raster_long_side);
-        }
-        v.visible_area_px = occlusion[f].visible_area_px;
+        const size_t slot =
+            std::lower_bound(occluders.begin(), occluders.end(), f) - occluders.begin();
+        v.visible_area_px = occlusion[slot].visible_area_px;
         v.facade_fraction = v.projected_area_px > 0 ? v.visible_area_px / v.projected_area_px : 0;
         v.image_coverage =
             v.visible_area_px / (static_cast<double>(cam.camera.width) * cam.camera.height);
@@ -236,7 +333,8 @@ PairSelectionReport RunPairsSelection(const PairSelectionOptions& options) {
                std::to_string(report.rejected_distance) + " too far, " +
                std::to_string(report.rejected_angle) + " too oblique, " +
                std::to_string(report.rejected_visible) + " too little visible, " +
-               std::to_string(report.rejected_occluded) + " occluded)");
+               std::to_string(report.rejected_occluded) + " occluded, " +
+               std::to_string(report.rejected_outside_view) + " outside the view)");
   }
   if (!options.out_file.empty()) {
     WriteFileAtomic(options.out_file, FormatTumPairs(SelectedTumPairs(report, facades, cameras)));

@@ -135,7 +135,12 @@ TEST(PairSelection, DistanceAndAngleFilters) {
   r = RunPairsSelection(opt);
   ASSERT_EQ(r.pairs.size(), 1u);
   EXPECT_EQ(r.pairs[0].facade, "near.jpg");
-  EXPECT_EQ(r.rejected_distance, 1);
+  // The index leaves far.jpg out as beyond the view region; tested one by
+  // one it is too far.
+  EXPECT_EQ(r.rejected_distance + r.rejected_outside_view, 1);
+  opt.candidate_search = CandidateSearch::kBruteForce;
+  EXPECT_EQ(RunPairsSelection(opt).rejected_distance, 1);
+  opt.candidate_search = CandidateSearch::kIndex;
 
   // Camera moved 10 m east: near.jpg is seen at atan(10/10) = 45 deg from
   // its normal, and only partly in the image.
@@ -224,7 +229,7 @@ TEST(PairSelection, ReproducesProceduralPairs) {
                 p.visibility.in_image_area_px / (so.image_width * so.image_height),
                 p.visibility.view_angle_deg, p.visibility.distance_m);
   }
-  std::printf("generator %zu pairs, selection %zu, occlusion rejected %d\n", expected.size(),
+  std::printf("generator %zu pairs, selection %zu, occlusion rejected %lld\n", expected.size(),
               got.size(), r.rejected_occluded);
   EXPECT_EQ(got, expected);
 }
