@@ -1,10 +1,13 @@
 // citymatch bench extract | match | render | facades
 #include <cstdio>
+#include <ctime>
 #include <iostream>
 #include <memory>
 #include <opencv2/core.hpp>
 
 #include "citymatch/apps/commands.h"
+#include "citymatch/citygml/json_input.h"
+#include "citymatch/citygml/texture_coords_io.h"
 #include "citymatch/core/file_util.h"
 #include "citymatch/core/timer.h"
 #include "citymatch/datasets/facade_set.h"
@@ -102,12 +105,29 @@ struct BenchFacadesOptions {
 // the index and by testing every facade.
 int RunBenchFacades(const BenchFacadesOptions& o) {
   FacadeSet set;
-  const BenchTimes load =
-      TimeRuns(o.repeat, [&] { set = LoadFacadeSet(o.facades, /*require_images=*/false); });
+  // CPU time too: on a shared machine the wall time says as much about the
+  // other processes.
+  const std::clock_t cpu0 = std::clock();
+  const BenchTimes load = TimeRuns(o.repeat, [&] {
+    set = FacadeSet();  // one model in memory at a time
+    set = LoadFacadeSet(o.facades, /*require_images=*/false);
+  });
+  const double load_cpu_s =
+      static_cast<double>(std::clock() - cpu0) / CLOCKS_PER_SEC / (o.repeat + 1);
   const BenchTimes index = TimeRuns(o.repeat, [&] { BuildFacadeIndex(set); });
   std::printf("facades: %zu (%zu with texture images)\n", set.faces.size(), set.image_paths.size());
+  const std::string coords = JoinPath(o.facades, "texture_coords.json");
+  const BenchTimes read_coords = TimeRuns(o.repeat, [&] { ReadTextureCoords(coords); });
+  const std::string extra = JoinPath(o.facades, "facades.json");
+  BenchTimes read_extra;
+  if (FileExists(extra)) {
+    read_extra = TimeRuns(o.repeat, [&] { ParseJsonInput(extra, ReadFile(extra)); });
+  }
   std::cout << FormatBenchTimes("load (texture_coords.json, facades.json, images, index)", load)
-            << FormatBenchTimes("index build alone", index);
+            << FormatBenchTimes("  texture_coords.json alone", read_coords)
+            << FormatBenchTimes("  facades.json alone", read_extra)
+            << FormatBenchTimes("  index build alone", index);
+  std::printf("load CPU time (this process, all threads): %.1f ms per load\n", 1e3 * load_cpu_s);
   const std::string cameras_file =
       o.cameras.empty() ? JoinPath(o.facades, "cameras.txt") : o.cameras;
   if (FileExists(cameras_file) && o.priors > 0) {

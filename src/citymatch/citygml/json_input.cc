@@ -82,7 +82,8 @@ JsonKeyLines::JsonKeyLines(const std::string& text) {
       ++after;
     }
     if (after < n && text[after] == ':') {
-      lines_.emplace(text.substr(start, end - start), start_line);
+      std::string key = text.substr(start, end - start);
+      if (lines_.find(key) == lines_.end()) lines_.emplace(std::move(key), start_line);
     }
     i = after;
   }
@@ -99,6 +100,32 @@ namespace {
 // cannot do it at scale, as nlohmann's callback parser scans the parent
 // object at every object end (quadratic in a texture_coords.json's entries).
 // Stops quietly at a syntax error, which the DOM parse then reports.
+// How often `key` occurs among the first `limit` keys of the text.
+struct KeyCount : nlohmann::json_sax<nlohmann::json> {
+  KeyCount(const std::string& k, long long n) : key_(k), limit(n) {}
+  bool null() override { return true; }
+  bool boolean(bool) override { return true; }
+  bool number_integer(number_integer_t) override { return true; }
+  bool number_unsigned(number_unsigned_t) override { return true; }
+  bool number_float(number_float_t, const string_t&) override { return true; }
+  bool string(string_t&) override { return true; }
+  bool binary(binary_t&) override { return true; }
+  bool start_object(std::size_t) override { return true; }
+  bool key(string_t& k) override {
+    occurrences += k == key_;
+    return ++seen < limit;
+  }
+  bool end_object() override { return true; }
+  bool start_array(std::size_t) override { return true; }
+  bool end_array() override { return true; }
+  bool parse_error(std::size_t, const std::string&, const nlohmann::detail::exception&) override {
+    return false;
+  }
+  const std::string& key_;
+  long long limit, seen = 0;
+  int occurrences = 0;
+};
+
 class DuplicateKeyCheck : public nlohmann::json_sax<nlohmann::json> {
  public:
   DuplicateKeyCheck(const std::string& file, const std::string& text) : file_(file), text_(text) {}
@@ -115,9 +142,13 @@ class DuplicateKeyCheck : public nlohmann::json_sax<nlohmann::json> {
     return true;
   }
   bool key(string_t& key) override {
-    const int n = ++occurrences_[key];
+    ++keys_seen_;
     if (!open_.empty() && !open_.back().insert(key).second) {
-      ThrowInputError(file_, LineOfJsonKey(text_, key, n),
+      // Which occurrence of the key in the text this is (to find its
+      // line): counted again up to here, only for the error.
+      KeyCount count(key, keys_seen_);
+      nlohmann::json::sax_parse(text_, &count);
+      ThrowInputError(file_, LineOfJsonKey(text_, key, count.occurrences),
                       "duplicate key \"" + key +
                           "\" in one object (which one counts would be "
                           "a guess)");
@@ -137,10 +168,9 @@ class DuplicateKeyCheck : public nlohmann::json_sax<nlohmann::json> {
  private:
   const std::string& file_;
   const std::string& text_;
-  // The keys of each open object, and how often each key was seen so far
-  // (which occurrence in the text a duplicate is).
+  // The keys of each open object.
   std::vector<std::set<std::string>> open_;
-  std::unordered_map<std::string, int> occurrences_;
+  long long keys_seen_ = 0;
 };
 
 }  // namespace

@@ -20,15 +20,26 @@ constexpr double kMinRingArea = 1e-9;
 
 std::vector<double> ParseNumberList(const std::string& file, int line, const std::string& entry,
                                     const std::string& key, const std::string& value) {
+  // The tokens of SplitWhitespace, one reused buffer (a coordinate such as
+  // "5336000.0410000002" is longer than the short-string buffer, and a
+  // city's file has millions of them).
   std::vector<double> out;
-  const std::vector<std::string> tokens = SplitWhitespace(value);
-  out.reserve(tokens.size());
-  for (size_t i = 0; i < tokens.size(); ++i) {
+  std::string token;
+  size_t i = 0;
+  auto space = [](char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\n'; };
+  while (true) {
+    while (i < value.size() && space(value[i])) ++i;
+    if (i >= value.size()) break;
+    size_t end = i;
+    while (end < value.size() && !space(value[end])) ++end;
+    token.assign(value, i, end - i);
+    i = end;
     double v = 0.0;
-    if (!ParseFiniteDouble(tokens[i], &v)) {
+    if (!ParseFiniteDouble(token, &v)) {
       ThrowInputError(file, line,
-                      "entry '" + entry + "': \"" + key + "\" value " + std::to_string(i + 1) +
-                          " is not a finite number: '" + tokens[i] + "'");
+                      "entry '" + entry + "': \"" + key + "\" value " +
+                          std::to_string(out.size() + 1) + " is not a finite number: '" + token +
+                          "'");
     }
     out.push_back(v);
   }

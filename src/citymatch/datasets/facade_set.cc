@@ -59,12 +59,18 @@ FacadeSet LoadFacadeSet(const std::string& dir, bool require_images) {
   // uses it.
   std::map<std::string, std::vector<std::string>> found;
   std::error_code ec;
+  const fs::path dir_path(dir);
   for (auto it = fs::recursive_directory_iterator(dir, ec); !ec && it != fs::end(it);
        it.increment(ec)) {
     if (!it->is_regular_file() || !IsImageFile(it->path())) continue;
     const std::string name = it->path().filename().string();
     if (set.faces.count(name)) {
-      found[name].push_back(fs::relative(it->path(), dir).generic_string());
+      // fs::relative canonicalises both paths (a readlink per path
+      // component, the bulk of loading a city's facades); below DIR nothing
+      // but a symlinked file can make it differ from the lexical answer.
+      const fs::path rel = it->is_symlink() ? fs::relative(it->path(), dir)
+                                            : it->path().lexically_relative(dir_path);
+      found[name].push_back(rel.generic_string());
     }
   }
   for (auto& [name, paths] : found) {
