@@ -37,14 +37,14 @@ int RunCity(const SynthState& s) {
 }
 
 int RunSynth(const SynthState& s) {
-  if (s.procedural == !s.from.empty()) {
-    ThrowError("synth: give exactly one of --from PAIRS_FILE or --procedural");
-  }
   if ((s.city > 0 || s.cameras >= 0 || s.no_textures) && !s.procedural) {
     ThrowError("synth: --city, --cameras and --no-textures go with --procedural");
   }
   if ((s.cameras >= 0 || s.no_textures) && s.city == 0) {
     ThrowError("synth: --cameras and --no-textures go with --city N");
+  }
+  if (s.procedural == !s.from.empty()) {
+    ThrowError("synth: give exactly one of --from PAIRS_FILE or --procedural");
   }
   if (s.city > 0) return RunCity(s);
   if (s.procedural) {
