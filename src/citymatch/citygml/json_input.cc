@@ -126,58 +126,26 @@ struct KeyCount : nlohmann::json_sax<nlohmann::json> {
   int occurrences = 0;
 };
 
-class DuplicateKeyCheck : public nlohmann::json_sax<nlohmann::json> {
- public:
-  DuplicateKeyCheck(const std::string& file, const std::string& text) : file_(file), text_(text) {}
-
-  bool null() override { return true; }
-  bool boolean(bool) override { return true; }
-  bool number_integer(number_integer_t) override { return true; }
-  bool number_unsigned(number_unsigned_t) override { return true; }
-  bool number_float(number_float_t, const string_t&) override { return true; }
-  bool string(string_t&) override { return true; }
-  bool binary(binary_t&) override { return true; }
-  bool start_object(std::size_t) override {
-    open_.emplace_back();
-    return true;
-  }
-  bool key(string_t& key) override {
-    ++keys_seen_;
-    if (!open_.empty() && !open_.back().insert(key).second) {
-      // Which occurrence of the key in the text this is (to find its
-      // line): counted again up to here, only for the error.
-      KeyCount count(key, keys_seen_);
-      nlohmann::json::sax_parse(text_, &count);
-      ThrowInputError(file_, LineOfJsonKey(text_, key, count.occurrences),
-                      "duplicate key \"" + key +
-                          "\" in one object (which one counts would be "
-                          "a guess)");
-    }
-    return true;
-  }
-  bool end_object() override {
-    if (!open_.empty()) open_.pop_back();
-    return true;
-  }
-  bool start_array(std::size_t) override { return true; }
-  bool end_array() override { return true; }
-  bool parse_error(std::size_t, const std::string&, const nlohmann::detail::exception&) override {
-    return false;
-  }
-
- private:
-  const std::string& file_;
-  const std::string& text_;
-  // The keys of each open object.
-  std::vector<std::set<std::string>> open_;
-  long long keys_seen_ = 0;
-};
-
 }  // namespace
+
+bool JsonDuplicateKeyCheck::key(string_t& key) {
+  ++keys_seen_;
+  if (!open_.empty() && !open_.back().insert(key).second) {
+    // Which occurrence of the key in the text this is (to find its line):
+    // counted again up to here, only for the error.
+    KeyCount count(key, keys_seen_);
+    nlohmann::json::sax_parse(text_, &count);
+    ThrowInputError(file_, LineOfJsonKey(text_, key, count.occurrences),
+                    "duplicate key \"" + key +
+                        "\" in one object (which one counts would be "
+                        "a guess)");
+  }
+  return true;
+}
 
 nlohmann::json ParseJsonInput(const std::string& file, const std::string& text) {
   using nlohmann::json;
-  DuplicateKeyCheck check(file, text);
+  JsonDuplicateKeyCheck check(file, text);
   json::sax_parse(text, &check);
   try {
     return json::parse(text);

@@ -56,28 +56,111 @@ int CountDistinct(const std::vector<Eigen::Vector3d>& xyz) {
   return static_cast<int>(seen.size());
 }
 
+// One entry as it streamed past: whether it is an object, and its "st" and
+// "xyz" values (the string, or the JSON type found instead).
+struct RawEntry {
+  std::string name;
+  bool is_object = false;
+  std::string value[2];      // st, xyz
+  const char* type[2] = {};  // nullptr: key absent
+};
+
+// The entries of texture_coords.json from one SAX pass, with the duplicate
+// key check of ParseJsonInput: a DOM of a city's file costs more than the
+// rest of the reading.
+class EntryReader : public JsonDuplicateKeyCheck {
+ public:
+  using JsonDuplicateKeyCheck::JsonDuplicateKeyCheck;
+
+  bool null() override { return Scalar("null"); }
+  bool boolean(bool) override { return Scalar("boolean"); }
+  bool number_integer(number_integer_t) override { return Scalar("number"); }
+  bool number_unsigned(number_unsigned_t) override { return Scalar("number"); }
+  bool number_float(number_float_t, const string_t&) override { return Scalar("number"); }
+  bool string(string_t& v) override {
+    if (InEntryObject() && field_ >= 0) entries_.back().value[field_] = std::move(v);
+    return Scalar("string");
+  }
+  bool start_object(std::size_t n) override {
+    Container("object");
+    stack_.push_back(true);
+    return JsonDuplicateKeyCheck::start_object(n);
+  }
+  bool end_object() override {
+    stack_.pop_back();
+    return JsonDuplicateKeyCheck::end_object();
+  }
+  bool start_array(std::size_t) override {
+    Container("array");
+    stack_.push_back(false);
+    return true;
+  }
+  bool end_array() override {
+    stack_.pop_back();
+    return true;
+  }
+  bool key(string_t& k) override {
+    JsonDuplicateKeyCheck::key(k);
+    if (stack_.size() == 1) {
+      entries_.emplace_back();
+      entries_.back().name = k;
+      field_ = -1;
+    } else if (InEntryObject()) {
+      field_ = k == "st" ? 0 : k == "xyz" ? 1 : -1;
+      if (field_ >= 0) entries_.back().type[field_] = "?";  // the value follows
+    }
+    return true;
+  }
+
+  const char* root_type = nullptr;
+  std::vector<RawEntry>& entries() { return entries_; }
+
+ private:
+  // A value at the depth of an entry (1) or of its fields (2).
+  bool Scalar(const char* type) {
+    if (stack_.empty()) root_type = type;
+    Value(type);
+    return true;
+  }
+  void Container(const char* type) {
+    if (stack_.empty()) root_type = type;
+    Value(type);
+  }
+  void Value(const char* type) {
+    if (stack_.size() == 1 && stack_[0]) {
+      entries_.back().is_object = std::string(type) == "object";
+    } else if (InEntryObject() && field_ >= 0) {
+      entries_.back().type[field_] = type;
+    }
+  }
+  // Directly inside an entry's object (root object > entry object).
+  bool InEntryObject() const { return stack_.size() == 2 && stack_[0] && stack_[1]; }
+
+  std::vector<bool> stack_;  // open containers, true for an object
+  int field_ = -1;           // in an entry: 0 after "st", 1 after "xyz"
+  std::vector<RawEntry> entries_;
+};
+
 // The face of one entry, its numbers checked for count and finiteness.
-TexturedFace ParseEntry(const std::string& json_file, int line, const std::string& name,
-                        const nlohmann::json& value) {
+TexturedFace ParseEntry(const std::string& json_file, int line, const RawEntry& value) {
+  const std::string& name = value.name;
   const std::string where = "entry '" + name + "': ";
-  if (!value.is_object()) {
+  if (!value.is_object) {
     ThrowInputError(json_file, line, where + "expected an object with \"st\" and \"xyz\"");
   }
-  for (const char* key : {"st", "xyz"}) {
-    if (!value.contains(key)) {
-      ThrowInputError(json_file, line, where + "missing key \"" + key + "\"");
+  const char* keys[2] = {"st", "xyz"};
+  for (int k = 0; k < 2; ++k) {
+    if (value.type[k] == nullptr) {
+      ThrowInputError(json_file, line, where + "missing key \"" + keys[k] + "\"");
     }
-    if (!value[key].is_string()) {
+    if (std::string(value.type[k]) != "string") {
       ThrowInputError(json_file, line,
-                      where + "\"" + key +
-                          "\" must be a string of space-separated numbers, found " +
-                          value[key].type_name());
+                      where + "\"" + keys[k] +
+                          "\" must be a string of space-separated numbers, found " + value.type[k]);
     }
   }
-  const std::vector<double> st =
-      ParseNumberList(json_file, line, name, "st", value["st"].get<std::string>());
-  const std::vector<double> xyz =
-      ParseNumberList(json_file, line, name, "xyz", value["xyz"].get<std::string>());
+  const std::vector<double> st = ParseNumberList(json_file, line, name, "st", value.value[0]);
+  const std::vector<double> xyz = ParseNumberList(json_file, line, name, "xyz", value.value[1]);
   if (st.size() % 2 != 0) {
     ThrowInputError(json_file, line,
                     where + "\"st\" has " + std::to_string(st.size()) +
@@ -142,23 +225,31 @@ void WarnStOutsideUnitSquare(const std::string& json_file, int line, const Textu
 
 std::map<std::string, TexturedFace> ReadTextureCoords(const std::string& json_file) {
   const std::string text = ReadFile(json_file);
-  const nlohmann::json root = ParseJsonInput(json_file, text);
-  if (!root.is_object()) {
+  EntryReader reader(json_file, text);
+  if (!nlohmann::json::sax_parse(text, &reader)) {
+    // A syntax error or an out-of-range number: the DOM parse names it.
+    ParseJsonInput(json_file, text);
+    ThrowInputError(json_file, 0, "invalid JSON");
+  }
+  if (reader.root_type == nullptr || std::string(reader.root_type) != "object") {
     ThrowInputError(json_file, 1,
                     "expected a JSON object keyed by texture file name, found " +
-                        std::string(root.type_name()));
+                        std::string(reader.root_type ? reader.root_type : "nothing"));
   }
-  // Linear in the file: the lines of all keys from one pass, and the
-  // entries arrive in key order (nlohmann's object is a std::map), so each
-  // goes in at the end of `faces`.
+  // Entries in key order (as a std::map of the DOM held them), so the first
+  // bad entry reported is the one it was before; the lines of all keys come
+  // from one pass, and each face goes in at the end of `faces`.
+  std::vector<RawEntry>& entries = reader.entries();
+  std::sort(entries.begin(), entries.end(),
+            [](const RawEntry& a, const RawEntry& b) { return a.name < b.name; });
   const JsonKeyLines key_lines(text);
   std::map<std::string, TexturedFace> faces;
-  for (auto it = root.begin(); it != root.end(); ++it) {
-    const int line = key_lines.Line(it.key());
-    TexturedFace face = ParseEntry(json_file, line, it.key(), it.value());
+  for (const RawEntry& entry : entries) {
+    const int line = key_lines.Line(entry.name);
+    TexturedFace face = ParseEntry(json_file, line, entry);
     CheckRing(json_file, line, face);
     WarnStOutsideUnitSquare(json_file, line, face);
-    faces.emplace_hint(faces.end(), it.key(), std::move(face));
+    faces.emplace_hint(faces.end(), entry.name, std::move(face));
   }
   return faces;
 }

@@ -147,6 +147,38 @@ TEST(ReadTextureCoords, LargeFileErrorNamesTheLineTheScanFinds) {
   EXPECT_NE(error.find(bad->first), std::string::npos) << error;
 }
 
+// The streaming reader on structures the DOM reader saw as values: errors
+// name the JSON type found, whatever is nested inside.
+TEST(ReadTextureCoords, NestedAndMisplacedValuesNameTheirType) {
+  ScopedTempDir dir;
+  const std::string file = JoinPath(dir.path(), "texture_coords.json");
+  auto error_for = [&](const std::string& text) {
+    WriteFileAtomic(file, text);
+    return ErrorOf([&] { ReadTextureCoords(file); });
+  };
+  EXPECT_NE(error_for("[{\"a\": {\"st\": \"1\"}}]").find("found array"), std::string::npos);
+  EXPECT_NE(error_for("\"x\"").find("found string"), std::string::npos);
+  const std::string nested = error_for(
+      "{\"a.jpg\": {\"st\": {\"st\": \"0 0 1 0 1 1\", \"xyz\": [1]}, \"xyz\": \"1 2 3\"}}");
+  EXPECT_NE(nested.find(file + ":1: entry 'a.jpg': \"st\" must be a string of space-separated "
+                               "numbers, found object"),
+            std::string::npos)
+      << nested;
+  EXPECT_NE(error_for("{\"a.jpg\": [\"st\", \"xyz\"]}").find("expected an object"),
+            std::string::npos);
+  EXPECT_NE(
+      error_for("{\"a.jpg\": {\"st\": \"0 0\", \"other\": \"x\"}}").find("missing key \"xyz\""),
+      std::string::npos);
+  EXPECT_NE(error_for("{\"b.jpg\": {\"st\": 1, \"xyz\": \"\"},\n \"a.jpg\": 5}")
+                .find(":2: entry 'a.jpg'"),
+            std::string::npos);  // entries are checked in name order
+  EXPECT_NE(error_for("{\"a.jpg\": {\"st\": \"1\"}, \"a.jpg\": {}}").find("duplicate key"),
+            std::string::npos);
+  EXPECT_NE(error_for("{\"a.jpg\": {\"st\": 1e999}}").find("out of the range of a double"),
+            std::string::npos);
+  EXPECT_NE(error_for("{\"a.jpg\": {\"st\": ").find("malformed JSON"), std::string::npos);
+}
+
 TEST(FacadeSet, CityFacadesJsonAndCoordsReadAsWritten) {
   ScopedTempDir dir;
   SynthCityOptions o;
