@@ -9,6 +9,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   libtorch-dev libopenblas0-pthread
   libcitygml-dev libxerces-c-dev libproj-dev proj-data python3
+  libboost-dev
   zlib1g-dev libjpeg62-turbo-dev libpng-dev libtiff-dev
   clang libclang-rt-dev
   libopenmpi-dev openmpi-bin

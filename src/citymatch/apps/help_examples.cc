@@ -32,7 +32,8 @@ const std::map<std::string, std::string>& Examples() {
       {"synth",
        "citymatch synth --from ../shared/data/tum_facade/pairs.txt --out synth40 --max-pairs 40 "
        "--seed 1\n"
-       "  citymatch synth --procedural --out street"},
+       "  citymatch synth --procedural --out street\n"
+       "  citymatch synth --procedural --city 1000 --out city"},
       {"weights", "citymatch --weights-dir ../shared/weights weights list"},
       {"weights list", "citymatch --weights-dir ../shared/weights weights list"},
       {"weights verify", "citymatch --weights-dir ../shared/weights weights verify"},
@@ -58,6 +59,7 @@ const std::map<std::string, std::string>& Examples() {
        "citymatch --weights-dir ../shared/weights bench match --method xfeat+lighterglue "
        "--keypoints 2048"},
       {"bench render", "citymatch bench render --data ../shared/data/tum_facade --size 1600"},
+      {"bench facades", "citymatch bench facades --facades city_100000 --repeat 3 --priors 50"},
       {"compare",
        "citymatch compare results/tum_sift results/tum_orb --format md --out table.md  "
        "(also writes table.png)"},
