@@ -1,0 +1,202 @@
+#include "citymatch/nn/kornia_resize.h"
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "citymatch/core/error.h"
+#include "citymatch/image/image.h"
+#include "citymatch/nn/torch_util.h"
+
+namespace citymatch {
+namespace {
+
+void CheckFloatImage(const cv::Mat& image, const char* what) {
+  if (image.empty() || (image.type() != CV_32FC1 && image.type() != CV_32FC3)) {
+    ThrowError(std::string(what) + " expects a non-empty CV_32FC1 or CV_32FC3 image");
+  }
+}
+
+// HWC cv::Mat -> contiguous (1, C, H, W) float tensor (a copy).
+torch::Tensor ToNchw(const cv::Mat& image) {
+  const int c = image.channels();
+  torch::Tensor t = torch::empty({1, c, image.rows, image.cols}, torch::kFloat32);
+  float* dst = t.data_ptr<float>();
+  const size_t plane = static_cast<size_t>(image.rows) * image.cols;
+  for (int y = 0; y < image.rows; ++y) {
+    const float* src = image.ptr<float>(y);
+    for (int x = 0; x < image.cols; ++x) {
+      for (int k = 0; k < c; ++k)
+        dst[k * plane + static_cast<size_t>(y) * image.cols + x] = src[x * c + k];
+    }
+  }
+  return t;
+}
+
+cv::Mat FromNchw(const torch::Tensor& tensor) {
+  const torch::Tensor t = tensor.contiguous();
+  const int c = static_cast<int>(t.size(1));
+  const int h = static_cast<int>(t.size(2));
+  const int w = static_cast<int>(t.size(3));
+  cv::Mat out(h, w, CV_MAKETYPE(CV_32F, c));
+  const float* src = t.data_ptr<float>();
+  const size_t plane = static_cast<size_t>(h) * w;
+  for (int y = 0; y < h; ++y) {
+    float* dst = out.ptr<float>(y);
+    for (int x = 0; x < w; ++x) {
+      for (int k = 0; k < c; ++k) dst[x * c + k] = src[k * plane + static_cast<size_t>(y) * w + x];
+    }
+  }
+  return out;
+}
+
+// kornia.filters.kernels.gaussian(ks, sigma) for an odd ks, with the same
+// torch ops (the exp of torch's vectorised kernel, not std::exp).
+torch::Tensor GaussianKernel1d(int ks, const torch::Tensor& sigma) {
+  const torch::Tensor mean = torch::full({1, 1}, static_cast<float>(ks / 2), torch::kFloat32);
+  const torch::Tensor x = (torch::arange(ks, torch::kFloat32) - mean).expand({1, -1});
+  const torch::Tensor gauss = torch::exp(-x.pow(2.0) / (2 * sigma.pow(2.0)));
+  return gauss / gauss.sum(-1, /*keepdim=*/true);
+}
+
+std::vector<float> KernelValues(const torch::Tensor& kernel) {
+  const torch::Tensor k = kernel.contiguous();
+  return std::vector<float>(k.data_ptr<float>(), k.data_ptr<float>() + k.numel());
+}
+
+// torch's 'reflect' padding: the edge pixel is not repeated.
+inline int Reflect(int i, int n) {
+  if (i < 0) return -i;
+  if (i >= n) return 2 * (n - 1) - i;
+  return i;
+}
+
+// One pass of kornia's filter2d with a 1-D kernel along x (horizontal) or
+// y, as oneDNN's depthwise convolution computes it: for each output, the
+// taps in kernel order, each a fused multiply-add onto an accumulator that
+// starts at zero.
+cv::Mat Filter1d(const cv::Mat& in, const std::vector<float>& w, bool horizontal) {
+  const int rows = in.rows, cols = in.cols, c = in.channels();
+  const int ks = static_cast<int>(w.size());
+  const int pad = (ks - 1) / 2;
+  if ((horizontal ? cols : rows) <= pad) {
+    ThrowError("Gaussian blur: the image (" + std::to_string(cols) + "x" + std::to_string(rows) +
+               ") is smaller than the reflect padding of a " + std::to_string(ks) + "-tap kernel");
+  }
+  cv::Mat out(in.size(), in.type());
+  if (horizontal) {
+    std::vector<int> src_x(static_cast<size_t>(cols) * ks);
+    for (int x = 0; x < cols; ++x) {
+      for (int i = 0; i < ks; ++i) src_x[x * ks + i] = Reflect(x - pad + i, cols);
+    }
+    cv::parallel_for_(cv::Range(0, rows), [&](const cv::Range& r) {
+      for (int y = r.start; y < r.end; ++y) {
+        const float* src = in.ptr<float>(y);
+        float* dst = out.ptr<float>(y);
+        for (int x = 0; x < cols; ++x) {
+          const int* sx = &src_x[x * ks];
+          for (int k = 0; k < c; ++k) {
+            float acc = 0.f;
+            for (int i = 0; i < ks; ++i) acc = std::fma(src[sx[i] * c + k], w[i], acc);
+            dst[x * c + k] = acc;
+          }
+        }
+      }
+    });
+  } else {
+    const int n = cols * c;
+    cv::parallel_for_(cv::Range(0, rows), [&](const cv::Range& r) {
+      std::vector<const float*> src(ks);
+      for (int y = r.start; y < r.end; ++y) {
+        for (int i = 0; i < ks; ++i) src[i] = in.ptr<float>(Reflect(y - pad + i, rows));
+        float* dst = out.ptr<float>(y);
+        for (int j = 0; j < n; ++j) {
+          float acc = 0.f;
+          for (int i = 0; i < ks; ++i) acc = std::fma(src[i][j], w[i], acc);
+          dst[j] = acc;
+        }
+      }
+    });
+  }
+  return out;
+}
+
+// kornia's filter2d(input, kernel[..., None, :] or [..., None]) through
+// torch: reflect pad and a depthwise conv2d, shapes as kornia makes them.
+torch::Tensor TorchFilter1d(const torch::Tensor& input, const torch::Tensor& kernel,
+                            bool horizontal) {
+  const int64_t c = input.size(1);
+  const int64_t ks = kernel.size(-1);
+  torch::Tensor k = horizontal ? kernel.unsqueeze(-2) : kernel.unsqueeze(-1);  // (1, kh, kw)
+  k = k.unsqueeze(1).expand({-1, c, -1, -1});
+  const int64_t kh = k.size(-2), kw = k.size(-1);
+  k = k.reshape({-1, 1, kh, kw});
+  const int64_t p = (ks - 1) / 2;
+  const std::vector<int64_t> padding = horizontal ? std::vector<int64_t>{p, ks - 1 - p, 0, 0}
+                                                  : std::vector<int64_t>{0, 0, p, ks - 1 - p};
+  const torch::Tensor padded = torch::nn::functional::pad(
+      input, torch::nn::functional::PadFuncOptions(padding).mode(torch::kReflect));
+  const std::vector<int64_t> stride = {1, 1}, no_padding = {0, 0}, dilation = {1, 1};
+  return at::conv2d(padded, k, c10::optional<at::Tensor>(), at::IntArrayRef(stride),
+                    at::IntArrayRef(no_padding), at::IntArrayRef(dilation), c);
+}
+
+}  // namespace
+
+cv::Mat KorniaGaussianBlur(const cv::Mat& image, int ky, int kx, double sigma_y, double sigma_x,
+                           bool through_torch) {
+  CheckFloatImage(image, "KorniaGaussianBlur");
+  torch::InferenceMode guard;
+  // tensor([sigma]): the two Python floats become float32 once.
+  const torch::Tensor sigma =
+      torch::tensor({static_cast<float>(sigma_y), static_cast<float>(sigma_x)}, torch::kFloat32)
+          .view({1, 2});
+  const torch::Tensor kernel_x = GaussianKernel1d(kx, sigma.select(1, 1).view({1, 1}));
+  const torch::Tensor kernel_y = GaussianKernel1d(ky, sigma.select(1, 0).view({1, 1}));
+  if (through_torch) {
+    const torch::Tensor x = TorchFilter1d(ToNchw(image), kernel_x, /*horizontal=*/true);
+    return FromNchw(TorchFilter1d(x, kernel_y, /*horizontal=*/false));
+  }
+  const cv::Mat blurred_x = Filter1d(image, KernelValues(kernel_x), /*horizontal=*/true);
+  return Filter1d(blurred_x, KernelValues(kernel_y), /*horizontal=*/false);
+}
+
+cv::Mat KorniaResizeBilinear(const cv::Mat& image, cv::Size size, bool antialias) {
+  CheckFloatImage(image, "KorniaResizeBilinear");
+  if (size.width <= 0 || size.height <= 0) {
+    ThrowError("KorniaResizeBilinear: bad output size " + std::to_string(size.width) + "x" +
+               std::to_string(size.height));
+  }
+  if (size == image.size()) return image.clone();
+  const double factor_y = static_cast<double>(image.rows) / size.height;
+  const double factor_x = static_cast<double>(image.cols) / size.width;
+  cv::Mat input = image;
+  if (antialias && std::max(factor_y, factor_x) > 1.0) {
+    const AntialiasGaussian gy = KorniaAntialiasGaussian(factor_y);
+    const AntialiasGaussian gx = KorniaAntialiasGaussian(factor_x);
+    input = KorniaGaussianBlur(image, gy.kernel_size, gx.kernel_size, gy.sigma, gx.sigma);
+  }
+  torch::InferenceMode guard;
+  const torch::Tensor out =
+      at::upsample_bilinear2d(ToNchw(input), {size.height, size.width},
+                              /*align_corners=*/false, c10::nullopt, c10::nullopt);
+  return FromNchw(out);
+}
+
+cv::Mat KorniaResizeNearest(const cv::Mat& mask_u8, cv::Size size) {
+  if (mask_u8.empty() || mask_u8.type() != CV_8UC1) {
+    ThrowError("KorniaResizeNearest expects a non-empty CV_8UC1 image");
+  }
+  if (size == mask_u8.size()) return mask_u8.clone();
+  torch::InferenceMode guard;
+  cv::Mat as_float;
+  mask_u8.convertTo(as_float, CV_32F);
+  const torch::Tensor out = at::upsample_nearest2d(ToNchw(as_float), {size.height, size.width},
+                                                   c10::nullopt, c10::nullopt);
+  cv::Mat resized = FromNchw(out), resized_u8;
+  resized.convertTo(resized_u8, CV_8U);
+  return resized_u8;
+}
+
+}  // namespace citymatch
