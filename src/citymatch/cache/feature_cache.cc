@@ -227,12 +227,13 @@ bool DecodeMatches(const std::string& bytes, Matches* m, double* seconds) {
   return true;
 }
 
-std::shared_ptr<const FeatureCache::MatchEntry> FeatureCache::GetMatches(const Entry& f0,
-                                                                         const Entry& f1,
-                                                                         const Method& method) {
+std::shared_ptr<const FeatureCache::MatchEntry> FeatureCache::GetMatches(
+    const Entry& f0, const Entry& f1, const Method& method, const uint64_t* rng_state) {
   std::string disk_path;
   if (!dir_.empty() && !f0.key.empty() && !f1.key.empty()) {
-    disk_path = JoinPath(dir_, HashHex(method_config_ + "|" + f0.key + "|" + f1.key) + ".match");
+    std::string key = method_config_ + "|" + f0.key + "|" + f1.key;
+    if (rng_state && method.UsesRngStream()) key += "|rng=" + std::to_string(*rng_state);
+    disk_path = JoinPath(dir_, HashHex(key) + ".match");
     if (FileExists(disk_path)) {
       auto entry = std::make_shared<MatchEntry>();
       if (DecodeMatches(ReadFile(disk_path), &entry->matches, &entry->match_seconds)) {
@@ -243,7 +244,8 @@ std::shared_ptr<const FeatureCache::MatchEntry> FeatureCache::GetMatches(const E
   }
   auto entry = std::make_shared<MatchEntry>();
   Timer timer;
-  entry->matches = method.MatchFeatures(f0.features, f1.features);
+  entry->matches = rng_state ? method.MatchFeatures(f0.features, f1.features, *rng_state)
+                             : method.MatchFeatures(f0.features, f1.features);
   entry->match_seconds = timer.ElapsedSeconds();
   if (!disk_path.empty()) {
     WriteFileAtomic(disk_path, EncodeMatches(entry->matches, entry->match_seconds));
@@ -252,7 +254,8 @@ std::shared_ptr<const FeatureCache::MatchEntry> FeatureCache::GetMatches(const E
 }
 
 PairMatches MatchImagePair(const Method& method, FeatureCache& cache, const std::string& path0,
-                           const std::string& path1, const PairGroundTruth* gt) {
+                           const std::string& path1, const PairGroundTruth* gt,
+                           const uint64_t* rng_state) {
   PairMatches pm;
   if (!method.sparse()) {
     const cv::Mat rgb0 = LoadImageRGB(path0);
@@ -272,7 +275,7 @@ PairMatches MatchImagePair(const Method& method, FeatureCache& cache, const std:
       path0, [&] { return LoadImageRGB(path0); }, method);
   const auto f1 = cache.Get(
       path1, [&] { return LoadImageRGB(path1); }, method);
-  const auto m = cache.GetMatches(*f0, *f1, method);
+  const auto m = cache.GetMatches(*f0, *f1, method, rng_state);
   pm.matches = m->matches;
   pm.match_seconds = m->match_seconds;
   pm.extract_seconds = f0->extract_seconds + f1->extract_seconds;

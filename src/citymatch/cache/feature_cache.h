@@ -41,8 +41,11 @@ class FeatureCache {
     Matches matches;
     double match_seconds = 0.0;
   };
+  // `rng_state`: the OpenCV random state matchers that draw from it start
+  // from (rng_stream.h; null: a fresh one); part of the disk key.
   std::shared_ptr<const MatchEntry> GetMatches(const Entry& f0, const Entry& f1,
-                                               const Method& method);
+                                               const Method& method,
+                                               const uint64_t* rng_state = nullptr);
 
   int disk_hits() const { return disk_hits_; }
   int extractions() const { return extractions_; }
@@ -61,7 +64,8 @@ class FeatureCache {
 // pair; dense methods match the decoded images (`gt` is passed on to those
 // defined from ground truth). The image sizes are set. Thread-safe.
 PairMatches MatchImagePair(const Method& method, FeatureCache& cache, const std::string& path0,
-                           const std::string& path1, const PairGroundTruth* gt = nullptr);
+                           const std::string& path1, const PairGroundTruth* gt = nullptr,
+                           const uint64_t* rng_state = nullptr);
 
 // Binary (de)serialisation of features with a trailing checksum; Decode
 // returns false for anything malformed.

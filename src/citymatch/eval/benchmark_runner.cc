@@ -6,6 +6,7 @@
 #include "citymatch/eval/eval_outputs.h"
 #include "citymatch/eval/metrics.h"
 #include "citymatch/eval/record_util.h"
+#include "citymatch/image/image.h"
 #include "citymatch/nn/weights.h"
 
 namespace citymatch {
@@ -80,6 +81,7 @@ MethodOptions EvalMethodOptions(const EvalOptions& options, Benchmark benchmark)
   MethodOptions o = ProtocolMethodOptions(options.method, benchmark);
   if (options.resize >= 0) o.resize = options.resize;
   if (options.max_keypoints > 0) o.max_keypoints = options.max_keypoints;
+  o.fast_resize = options.fast_resize;
   o.settings = options.method_settings;
   return o;
 }
@@ -96,7 +98,24 @@ EvalResult RunEval(const Protocol& protocol, const EvalOptions& options) {
   // their features are extracted once, and kept on disk across runs when a
   // cache folder is set.
   FeatureCache cache(options.cache_dir, method_config);
-  const MatchContext matcher(*method, cache);
+  // FLANN's kd-trees: pair i starts from the OpenCV random state the seed
+  // pipeline's process has after pairs 0..i-1, computed from their feature
+  // counts (so it does not depend on --jobs or on resumed records).
+  std::unique_ptr<PairRngStream> rng_stream;
+  std::string probe0, probe1;
+  if (method->sparse() && method->UsesRngStream() && protocol.NumPairs() > 0 &&
+      protocol.PairImages(0, &probe0, &probe1)) {
+    rng_stream = std::make_unique<PairRngStream>([&](int j) -> uint64_t {
+      std::string path0, path1;
+      protocol.PairImages(j, &path0, &path1);
+      const auto f0 = cache.Get(
+          path0, [&] { return LoadImageRGB(path0); }, *method);
+      const auto f1 = cache.Get(
+          path1, [&] { return LoadImageRGB(path1); }, *method);
+      return method->RngDraws(f0->features.size(), f1->features.size());
+    });
+  }
+  const MatchContext matcher(*method, cache, rng_stream.get());
 
   const nlohmann::json run_config = RunConfigJson(BenchmarkName(benchmark), options.method,
                                                   method_config, protocol.RecordConfig());

@@ -15,6 +15,7 @@
 #include "citymatch/core/benchmark.h"
 #include "citymatch/eval/pair_runner.h"
 #include "citymatch/matching/method.h"
+#include "citymatch/matching/rng_stream.h"
 
 namespace citymatch {
 
@@ -25,6 +26,8 @@ struct EvalOptions {
   MethodSettings method_settings;  // --set KEY=VALUE
   int resize = -1;         // px; -1: the method's reference on the benchmark; 0: original size
   int max_keypoints = -1;  // -1: the protocol's budget (HPatches 1024, else 2048)
+  // OpenCV's resize instead of kornia's exact one (MethodOptions::fast_resize).
+  bool fast_resize = false;
   int max_pairs = 0;       // evaluate only the first N pairs (0: all)
   std::string out_dir;     // empty: write nothing, no resume
   int jobs = 0;            // pairs in parallel; <= 0: all cores (the CLI asks for >= 1)
@@ -41,16 +44,27 @@ struct EvalOptions {
 // method through the run's cache. Thread-safe.
 class MatchContext {
  public:
-  MatchContext(const Method& method, FeatureCache& cache) : method_(method), cache_(cache) {}
+  MatchContext(const Method& method, FeatureCache& cache, PairRngStream* rng_stream = nullptr)
+      : method_(method), cache_(cache), rng_stream_(rng_stream) {}
   const Method& method() const { return method_; }
   PairMatches Match(const std::string& path0, const std::string& path1,
                     const PairGroundTruth* gt = nullptr) const {
     return MatchImagePair(method_, cache_, path0, path1, gt);
   }
+  // Pair `index` of the run: matchers that draw from OpenCV's random state
+  // start from the state the reference process has before that pair
+  // (rng_stream.h), when the run has a stream.
+  PairMatches Match(int index, const std::string& path0, const std::string& path1,
+                    const PairGroundTruth* gt = nullptr) const {
+    if (!rng_stream_) return Match(path0, path1, gt);
+    const uint64_t state = rng_stream_->StateBefore(index);
+    return MatchImagePair(method_, cache_, path0, path1, gt, &state);
+  }
 
  private:
   const Method& method_;
   FeatureCache& cache_;
+  PairRngStream* rng_stream_;
 };
 
 struct ProtocolSummary {
@@ -72,6 +86,12 @@ class Protocol {
   // record, so a changed input is recomputed on resume.
   virtual std::string PairKey(int index) const = 0;
   virtual std::vector<std::string> PairInputFiles(int index) const = 0;
+  // The two image files pair `index` matches (false: the protocol has none to
+  // give, and matchers that draw from OpenCV's random state start each pair
+  // from a fresh one).
+  virtual bool PairImages(int /*index*/, std::string* /*path0*/, std::string* /*path1*/) const {
+    return false;
+  }
   // Error when the protocol cannot evaluate the method (default: methods
   // that need facade ground truth).
   virtual void CheckMethod(const Method& method) const;

@@ -249,9 +249,15 @@ class HPatchesProtocol : public Protocol {
     return files;
   }
 
+  bool PairImages(int i, std::string* path0, std::string* path1) const override {
+    *path0 = pairs_[i].image0_path;
+    *path1 = pairs_[i].image1_path;
+    return true;
+  }
+
   json EvaluatePair(int i, const MatchContext& matcher) const override {
     const HPatchesPair& pair = pairs_[i];
-    const PairMatches pm = matcher.Match(pair.image0_path, pair.image1_path);
+    const PairMatches pm = matcher.Match(i, pair.image0_path, pair.image1_path);
     json rec;
     rec["index"] = i;
     rec["name"] = pair.name();
@@ -281,7 +287,7 @@ class HPatchesProtocol : public Protocol {
     PairPicture pic;
     pic.image0 = pair.image0_path;
     pic.image1 = pair.image1_path;
-    pic.matches = matcher.Match(pair.image0_path, pair.image1_path);
+    pic.matches = matcher.Match(i, pair.image0_path, pair.image1_path);
     std::vector<size_t> order;
     std::vector<Eigen::Vector2d> pts0, pts1;
     OrderedPoints(pic.matches, &order, &pts0, &pts1);

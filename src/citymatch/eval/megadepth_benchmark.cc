@@ -227,10 +227,16 @@ class MegaDepthProtocol : public Protocol {
     return {dataset_.ImagePath(pair.name0), dataset_.ImagePath(pair.name1)};
   }
 
+  bool PairImages(int i, std::string* path0, std::string* path1) const override {
+    *path0 = dataset_.ImagePath(dataset_.pairs[i].name0);
+    *path1 = dataset_.ImagePath(dataset_.pairs[i].name1);
+    return true;
+  }
+
   json EvaluatePair(int i, const MatchContext& matcher) const override {
     const CalibratedPair& pair = dataset_.pairs[i];
     const PairMatches pm =
-        matcher.Match(dataset_.ImagePath(pair.name0), dataset_.ImagePath(pair.name1));
+        matcher.Match(i, dataset_.ImagePath(pair.name0), dataset_.ImagePath(pair.name1));
     json rec;
     try {
       rec =
@@ -277,7 +283,7 @@ class MegaDepthProtocol : public Protocol {
     PairPicture pic;
     pic.image0 = dataset_.ImagePath(pair.name0);
     pic.image1 = dataset_.ImagePath(pair.name1);
-    pic.matches = matcher.Match(pic.image0, pic.image1);
+    pic.matches = matcher.Match(i, pic.image0, pic.image1);
     const PairMatches& pm = pic.matches;
     std::vector<Eigen::Vector2d> pts0, pts1;
     ResizedMatchPoints(pm, nullptr, &pts0, &pts1);

@@ -140,6 +140,14 @@ class TumProtocol : public Protocol {
   std::string RecordConfig() const override { return config_; }
   std::string PairKey(int index) const override { return FormatTumPairs({dataset_.pairs[index]}); }
   std::vector<std::string> PairInputFiles(int index) const override;
+  // The texture and the camera image (none in the render setting, which
+  // matches renderings).
+  bool PairImages(int index, std::string* path0, std::string* path1) const override {
+    if (render_) return false;
+    *path0 = dataset_.FacadeImagePath(dataset_.pairs[index]);
+    *path1 = dataset_.CameraImagePath(dataset_.pairs[index]);
+    return true;
+  }
   // Every method runs on the textures, the oracle (which needs the facade
   // and the GT pose) included; renders have no oracle.
   void CheckMethod(const Method& method) const override;
@@ -335,7 +343,9 @@ PairMatches TumProtocol::MatchPair(int index, const MatchContext& matcher) const
   const TumPair& pair = dataset_.pairs[index];
   const std::string facade_path = dataset_.FacadeImagePath(pair);
   const std::string camera_path = dataset_.CameraImagePath(pair);
-  if (!matcher.method().needs_ground_truth()) return matcher.Match(facade_path, camera_path);
+  if (!matcher.method().needs_ground_truth()) {
+    return matcher.Match(index, facade_path, camera_path);
+  }
   // Only the sizes are needed before matching: the oracle's ground truth is
   // the texture mapping and the GT pose.
   const cv::Size texture_size = ImageSizeOf(facade_path);

@@ -4,6 +4,7 @@
 #include <opencv2/flann.hpp>
 
 #include "citymatch/core/error.h"
+#include "citymatch/matching/rng_stream.h"
 
 namespace citymatch {
 namespace {
@@ -18,7 +19,14 @@ void CheckDescriptors(const Features& f, const char* which) {
 
 }  // namespace
 
-Matches MatchFlannRatio(const Features& f0, const Features& f1, double ratio) {
+uint64_t FlannKdTreeRngDraws(size_t n0, size_t n1) {
+  if (n0 == 0 || n1 == 0) return 0;
+  constexpr uint64_t kTrees = 5;
+  return kTrees * (2 * static_cast<uint64_t>(n1) - 1);
+}
+
+Matches MatchFlannRatio(const Features& f0, const Features& f1, double ratio,
+                        const uint64_t* rng_state) {
   CheckDescriptors(f0, "0");
   CheckDescriptors(f1, "1");
   Matches out;
@@ -31,20 +39,27 @@ Matches MatchFlannRatio(const Features& f0, const Features& f1, double ratio) {
   std::vector<std::vector<cv::DMatch>> knn;
   {
     // FLANN shuffles the points and picks kd-tree split dimensions with
-    // cv::theRNG(), a per-thread generator. Building from a fresh default
-    // state (as in a new process) makes the index, and so the matches,
-    // reproducible whatever ran before on this thread; the caller's state is
-    // restored afterwards.
+    // cv::theRNG(), a per-thread generator: the trees are built from the
+    // given state (the seed pipeline's process state before this pair), and
+    // the caller's state is restored afterwards.
     const cv::RNG saved = cv::theRNG();
-    cv::theRNG() = cv::RNG();
+    const uint64_t start = rng_state ? *rng_state : kCvRngDefaultState;
+    cv::theRNG() = cv::RNG(start);
     matcher.add(std::vector<cv::Mat>{f1.descriptors});
     matcher.train();
+    const uint64_t end = cv::theRNG().state;
     cv::theRNG() = saved;
+    const uint64_t draws = FlannKdTreeRngDraws(f0.size(), f1.size());
+    if (end != AdvanceCvRng(start, draws)) {
+      ThrowError("FLANN took another number of random draws than the " + std::to_string(draws) +
+                 " expected for " + std::to_string(f1.size()) +
+                 " train descriptors (OpenCV's kd-tree build changed?)");
+    }
   }
   matcher.knnMatch(f0.descriptors, knn, 2);
   for (const std::vector<cv::DMatch>& m : knn) {
-    if (m.size() < 2) continue;
-    if (m[0].distance < ratio * m[1].distance) {
+    // As the reference's ratio test: a lone neighbour is a match.
+    if (m.size() == 1 || (m.size() >= 2 && m[0].distance < ratio * m[1].distance)) {
       out.push_back({m[0].queryIdx, m[0].trainIdx, 1.0f});
     }
   }

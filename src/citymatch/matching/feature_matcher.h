@@ -1,6 +1,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <cstdint>
 #include <opencv2/core.hpp>
 #include <vector>
 
@@ -18,6 +19,14 @@ class FeatureMatcher {
  public:
   virtual ~FeatureMatcher() = default;
   virtual Matches Match(const Features& f0, const Features& f1) const = 0;
+  // Matchers that draw from OpenCV's global random state (FLANN's kd-trees,
+  // see rng_stream.h): the draws matching n0 x n1 features takes (0, the
+  // default: none), and the match starting from a given state.
+  virtual uint64_t RngDraws(size_t /*n0*/, size_t /*n1*/) const { return 0; }
+  virtual Matches MatchFromRngState(const Features& f0, const Features& f1,
+                                    uint64_t /*state*/) const {
+    return Match(f0, f1);
+  }
 };
 
 // Ground truth of a pair, for matchers that are defined from it (oracle).
