@@ -169,6 +169,9 @@ void AddLocalizeCommand(CLI::App* app, CommandList* commands) {
       "localize", "absolute pose of an image from its matches to the model's facades");
   cmd->add_option("--facades", lo.facades_dir, "facades folder (texture_coords.json, images)")
       ->required();
+  cmd->add_flag_callback(
+      "--exact-resize", [&lo] { lo.method_options.fast_resize = false; },
+      "kornia's resize bit for bit (as eval) instead of OpenCV's, about 5x faster");
   // --image and --camera are required unless --priors is given; RunLocalize
   // says which form is incomplete.
   s->image = cmd->add_option("--image", lo.image_path, "camera image (one image)");

@@ -14,6 +14,7 @@
 #include "citymatch/datasets/hpatches.h"
 #include "citymatch/estimation/homography.h"
 #include "citymatch/image/image.h"
+#include "citymatch/matching/rng_stream.h"
 
 namespace citymatch {
 namespace {
@@ -231,10 +232,13 @@ TEST(HPatchesBenchmark, DumpGraffitiMatchesForReference) {
   mo.black_white_mask = false;
   const auto method = CreateMethod("sift+flann", mo);
   json dump = json::array();
+  // FLANN's random state runs on from pair to pair, as in an eval.
+  uint64_t state = kCvRngDefaultState;
   for (const HPatchesPair& p : ListHPatchesPairs(kHPatchesRoot, "")) {
     const Features f0 = method->Extract(LoadImageRGB(p.image0_path));
     const Features f1 = method->Extract(LoadImageRGB(p.image1_path));
-    const Matches m = method->MatchFeatures(f0, f1);
+    const Matches m = method->MatchFeatures(f0, f1, state);
+    state = AdvanceCvRng(state, method->RngDraws(f0.size(), f1.size()));
     json j;
     j["name"] = p.name();
     for (const auto& [f, key] : {std::pair{&f0, "keypoints0"}, std::pair{&f1, "keypoints1"}}) {

@@ -18,6 +18,7 @@
 #include "citymatch/eval/metrics.h"
 #include "citymatch/eval/record_util.h"
 #include "citymatch/image/image.h"
+#include "citymatch/matching/rng_stream.h"
 
 namespace citymatch {
 namespace {
@@ -272,8 +273,14 @@ const std::vector<PairMatches>& TempleMatches() {
         CreateMethod("sift+flann", EvalMethodOptions(WithResize(1600), Benchmark::kMegadepth1500));
     FeatureCache cache("", "test");
     std::vector<PairMatches> out;
+    // FLANN's random state runs on from pair to pair, as in an eval (and
+    // in the seed pipeline's process).
+    uint64_t state = kCvRngDefaultState;
     for (const CalibratedPair& p : d.pairs) {
-      out.push_back(MatchImagePair(*method, cache, d.ImagePath(p.name0), d.ImagePath(p.name1)));
+      out.push_back(MatchImagePair(*method, cache, d.ImagePath(p.name0), d.ImagePath(p.name1),
+                                   nullptr, &state));
+      state = AdvanceCvRng(
+          state, method->RngDraws(out.back().keypoints0.size(), out.back().keypoints1.size()));
     }
     return out;
   }();

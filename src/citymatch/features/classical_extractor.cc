@@ -3,6 +3,7 @@
 // internal buffers and are not safe to share between threads.
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <map>
 #include <numeric>
 #include <opencv2/features2d.hpp>
@@ -10,6 +11,7 @@
 
 #include "citymatch/core/error.h"
 #include "citymatch/features/features.h"
+#include "citymatch/nn/torch_util.h"
 
 namespace citymatch {
 namespace {
@@ -97,21 +99,39 @@ std::vector<int> FilterDogPoints(const std::vector<cv::KeyPoint>& kps) {
   return out;
 }
 
+// glue-factory's sift_to_rootsift with the same torch ops in the same order
+// on the (1, N, 128) float32 tensor the reference builds: F.normalize(p=1),
+// clip_(min=eps).sqrt_(), F.normalize(p=2), each normalize as
+// x / linalg.vector_norm(x, p, -1, keepdim).clamp_min(eps).
 void RootSiftInPlace(cv::Mat& desc) {
-  constexpr float kEps = 1e-6f;
-  for (int r = 0; r < desc.rows; ++r) {
-    float* d = desc.ptr<float>(r);
-    float l1 = 0.f;
-    for (int c = 0; c < desc.cols; ++c) l1 += std::abs(d[c]);
-    l1 = std::max(l1, kEps);
-    float l2 = 0.f;
-    for (int c = 0; c < desc.cols; ++c) {
-      d[c] = std::sqrt(std::max(d[c] / l1, kEps));
-      l2 += d[c] * d[c];
-    }
-    l2 = std::max(std::sqrt(l2), kEps);
-    for (int c = 0; c < desc.cols; ++c) d[c] /= l2;
-  }
+  if (desc.rows == 0) return;
+  constexpr double kEps = 1e-6;
+  torch::InferenceMode guard;
+  CV_Assert(desc.isContinuous() && desc.type() == CV_32F);
+  torch::Tensor x = torch::from_blob(desc.data, {1, desc.rows, desc.cols}, torch::kFloat32).clone();
+  auto normalize = [&](const torch::Tensor& t, double p) {
+    return t / at::linalg_vector_norm(t, p, {-1}, /*keepdim=*/true, c10::nullopt)
+                   .clamp_min(kEps)
+                   .expand_as(t);
+  };
+  x = normalize(x, 1.0);
+  x.clip_(kEps).sqrt_();
+  x = normalize(x, 2.0).contiguous();
+  std::memcpy(desc.data, x.data_ptr<float>(), sizeof(float) * desc.total());
+}
+
+// torch.topk(scores, k).indices of the candidates `keep` (scores in that
+// order): the reference's order of the kept keypoints, ties included.
+std::vector<int> TorchTopK(const std::vector<cv::KeyPoint>& kps, const std::vector<int>& keep,
+                           int k) {
+  torch::InferenceMode guard;
+  torch::Tensor scores = torch::empty({static_cast<int64_t>(keep.size())}, torch::kFloat32);
+  float* s = scores.data_ptr<float>();
+  for (size_t i = 0; i < keep.size(); ++i) s[i] = kps[keep[i]].response;
+  const torch::Tensor idx = std::get<1>(torch::topk(scores, k)).contiguous();
+  std::vector<int> out(k);
+  for (int i = 0; i < k; ++i) out[i] = keep[idx.data_ptr<int64_t>()[i]];
+  return out;
 }
 
 class SiftExtractor : public Extractor {
@@ -129,10 +149,8 @@ class SiftExtractor : public Extractor {
     sift->detectAndCompute(gray_u8, mask, kps, desc);
     std::vector<int> keep = FilterDogPoints(kps);
     if (static_cast<int>(keep.size()) > options_.max_keypoints) {
-      // Top-k by score over the filtered set, highest first as torch.topk.
-      std::stable_sort(keep.begin(), keep.end(),
-                       [&](int a, int b) { return kps[a].response > kps[b].response; });
-      keep.resize(options_.max_keypoints);
+      // Top-k by score over the filtered set, in torch.topk's order.
+      keep = TorchTopK(kps, keep, options_.max_keypoints);
     }
     Features f = ToFeatures(kps, desc, keep, /*binary=*/false, gray_u8);
     if (options_.rootsift) RootSiftInPlace(f.descriptors);
@@ -177,15 +195,27 @@ class AkazeExtractor : public Extractor {
     cv::Ptr<cv::AKAZE> akaze = cv::AKAZE::create();
     std::vector<cv::KeyPoint> detected;
     akaze->detect(gray_u8, detected, mask);
-    // Selecting before describing saves the descriptor work on keypoints
-    // that would be dropped anyway.
+    // The seed pipeline keeps AKAZE's detection order when no more than
+    // max_keypoints are found and torch.topk's order otherwise (checked
+    // against its per-pair match counts, which the order changes through
+    // Hamming-distance ties). Selecting before describing saves the
+    // descriptor work on keypoints that would be dropped anyway.
+    std::vector<int> keep(detected.size());
+    std::iota(keep.begin(), keep.end(), 0);
+    if (static_cast<int>(keep.size()) > options_.max_keypoints) {
+      keep = TorchTopK(detected, keep, options_.max_keypoints);
+    }
     std::vector<cv::KeyPoint> kps;
-    for (int i : TopKByResponse(detected, options_.max_keypoints)) kps.push_back(detected[i]);
+    for (int i : keep) kps.push_back(detected[i]);
     cv::Mat desc;
     if (!kps.empty()) akaze->compute(gray_u8, kps, desc);
-    std::vector<int> keep(kps.size());
-    std::iota(keep.begin(), keep.end(), 0);
-    return ToFeatures(kps, desc, keep, /*binary=*/true, gray_u8);
+    std::vector<int> all(kps.size());
+    std::iota(all.begin(), all.end(), 0);
+    if (static_cast<size_t>(desc.rows) != kps.size()) {
+      ThrowError("AKAZE described " + std::to_string(desc.rows) + " of " +
+                 std::to_string(kps.size()) + " keypoints");
+    }
+    return ToFeatures(kps, desc, all, /*binary=*/true, gray_u8);
   }
 
  private:

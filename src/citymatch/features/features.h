@@ -37,7 +37,7 @@ class Extractor {
 struct ClassicalExtractorOptions {
   int max_keypoints = 2048;
   // SIFT (glue-factory's OpenCV SIFT configuration).
-  double sift_contrast_threshold = 0.0066667;
+  double sift_contrast_threshold = 0.00666666;  // as the seed's sift+FLANN.yaml passes it
   int sift_octave_layers = 4;  // glue-factory passes num_octaves=4 as nOctaveLayers
   double sift_edge_threshold = 10;
   bool rootsift = true;

@@ -272,4 +272,40 @@ cv::Mat BlackWhiteMask(const cv::Mat& image_u8) {
   return mask;
 }
 
+cv::Mat SaturatedPixels(const cv::Mat& image_u8, bool* any) {
+  if (image_u8.depth() != CV_8U || image_u8.empty()) {
+    ThrowError("SaturatedPixels expects a non-empty 8-bit image");
+  }
+  const int channels = image_u8.channels();
+  cv::Mat invalid(image_u8.size(), CV_8U);
+  bool found = false;
+  for (int y = 0; y < image_u8.rows; ++y) {
+    const uchar* src = image_u8.ptr<uchar>(y);
+    uchar* dst = invalid.ptr<uchar>(y);
+    for (int x = 0; x < image_u8.cols; ++x) {
+      bool saturated = true;
+      for (int c = 0; c < channels; ++c) {
+        const uchar v = src[x * channels + c];
+        saturated = saturated && (v == 0 || v == 255);
+      }
+      dst[x] = saturated ? 255 : 0;
+      found = found || saturated;
+    }
+  }
+  if (any) *any = found;
+  return invalid;
+}
+
+cv::Mat DetectionMaskFromInvalid(const cv::Mat& invalid_u8) {
+  if (invalid_u8.type() != CV_8UC1 || invalid_u8.empty()) {
+    ThrowError("DetectionMaskFromInvalid expects a non-empty CV_8UC1 image");
+  }
+  cv::Mat m;
+  cv::erode(invalid_u8, m, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(3, 3)));
+  cv::dilate(m, m, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(5, 5)), cv::Point(-1, -1), 5);
+  cv::Mat mask;
+  cv::bitwise_not(m, mask);
+  return mask;
+}
+
 }  // namespace citymatch

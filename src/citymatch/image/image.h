@@ -64,4 +64,13 @@ cv::Mat GrayFloatToU8(const cv::Mat& gray_float);
 // 5x5 five times.
 cv::Mat BlackWhiteMask(const cv::Mat& image_u8);
 
+// The seed pipeline's mask (glue-factory fork's ImagePreprocessor with
+// create_mask): a pixel is invalid when EVERY channel is 0 or 255 (so pure
+// red counts as well as black and white), on the original pixels. Returns
+// 255 for invalid pixels, 0 elsewhere; *any (when set) says whether any is.
+cv::Mat SaturatedPixels(const cv::Mat& image_u8, bool* any = nullptr);
+// The detection mask from invalid pixels (resized to the detector's image):
+// eroded 3x3, dilated 5x5 five times, inverted (255 where features may be).
+cv::Mat DetectionMaskFromInvalid(const cv::Mat& invalid_u8);
+
 }  // namespace citymatch

@@ -8,6 +8,7 @@
 #include "citymatch/image/image.h"
 #include "citymatch/matching/classical_matchers.h"
 #include "citymatch/matching/registry.h"
+#include "citymatch/nn/kornia_resize.h"
 
 namespace citymatch {
 namespace internal {
@@ -28,13 +29,12 @@ class ClassicalFeatureExtractor : public FeatureExtractor {
     const cv::Mat gray_u8 = GrayFloatToU8(RgbToGrayFloat(resized.image));
     cv::Mat mask;
     if (protocol_.black_white_mask) {
-      // The mask is computed on the image the detector sees, so the 3x3 / 5x5
-      // morphology works in detector pixels at every resize setting. Rounding
-      // (not truncating) the resized colours keeps large pure-white areas at
-      // 255 even where the blur leaves them an ulp below 1.0.
-      cv::Mat resized_u8;
-      resized.image.convertTo(resized_u8, CV_8U, 255.0);
-      mask = BlackWhiteMask(resized_u8);
+      // As the seed pipeline: saturated pixels of the ORIGINAL image, resized
+      // by nearest neighbour to the detector's image (kornia's rule), then
+      // eroded and dilated there; no mask at all when the image has none.
+      bool any = false;
+      const cv::Mat invalid = SaturatedPixels(rgb_u8, &any);
+      if (any) mask = DetectionMaskFromInvalid(KorniaResizeNearest(invalid, gray_u8.size()));
     }
     Features f = extractor_->Extract(gray_u8, mask);
     ToOriginalImage(resized, rgb_u8, &f);
@@ -52,6 +52,12 @@ class FlannRatioMatcher : public FeatureMatcher {
   explicit FlannRatioMatcher(const FlannRatioOptions& options) : options_(options) {}
   Matches Match(const Features& f0, const Features& f1) const override {
     return MatchFlannRatio(f0, f1, options_.ratio);
+  }
+  uint64_t RngDraws(size_t n0, size_t n1) const override {
+    return options_.run_rng_stream ? FlannKdTreeRngDraws(n0, n1) : 0;
+  }
+  Matches MatchFromRngState(const Features& f0, const Features& f1, uint64_t state) const override {
+    return MatchFlannRatio(f0, f1, options_.ratio, &state);
   }
 
  private:
@@ -90,6 +96,9 @@ void CheckClassical(const ClassicalExtractorOptions& o, const OptionFields& f) {
 
 void BindFlann(FlannRatioOptions* o, OptionFields* f) {
   f->Add("ratio", &o->ratio, "Lowe's ratio test on the two nearest neighbours");
+  f->Add("run_rng_stream", &o->run_rng_stream,
+         "1: the kd-trees' random state carried across an eval's pairs in pair order, as in the "
+         "seed pipeline's process; 0: a fresh state per pair");
 }
 void CheckFlann(const FlannRatioOptions& o, const OptionFields& f) {
   RequireField(f, "ratio", o.ratio > 0 && o.ratio <= 1, "in (0, 1]");

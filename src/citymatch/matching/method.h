@@ -26,6 +26,11 @@ struct MethodOptions {
   // unless a setting overrides it.
   int max_keypoints = 2048;
   bool black_white_mask = true;  // classical extractors skip pure black/white areas
+  // false: the resize is kornia's, bit for bit (nn/kornia_resize.h; eval's
+  // default, so the numbers equal the seed pipeline's); true: OpenCV's
+  // sepFilter2D + INTER_LINEAR, the same filter and sampling up to float
+  // rounding and about 5x faster (localize's default, --fast-resize).
+  bool fast_resize = false;
   // Overrides of the method's reference settings (e.g.
   // matcher.depth_confidence=0.95); CreateMethod rejects keys the method
   // does not have, listing those it has.
@@ -63,6 +68,13 @@ class Method {
   // Sparse methods only (Error otherwise).
   Features Extract(const cv::Mat& rgb_u8) const;
   Matches MatchFeatures(const Features& f0, const Features& f1) const;
+  // The same from OpenCV random state `rng_state` for matchers that draw
+  // from it (FLANN; rng_stream.h); others ignore it.
+  Matches MatchFeatures(const Features& f0, const Features& f1, uint64_t rng_state) const;
+  // The random draws matching n0 x n1 features takes (0: the matcher draws
+  // none, or runs from a fresh state per pair).
+  uint64_t RngDraws(size_t n0, size_t n1) const;
+  bool UsesRngStream() const { return RngDraws(2, 2) > 0; }
   // Whole pair: extract both and match, or the dense matcher.
   PairMatches MatchPair(const cv::Mat& rgb0, const cv::Mat& rgb1, const PairGroundTruth* gt) const;
 

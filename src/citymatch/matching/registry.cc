@@ -5,6 +5,7 @@
 
 #include "citymatch/core/error.h"
 #include "citymatch/core/timer.h"
+#include "citymatch/nn/kornia_resize.h"
 #include "citymatch/nn/weights.h"
 
 namespace citymatch {
@@ -266,7 +267,8 @@ std::string MethodConfigString(const std::string& method, const MethodOptions& o
   }
   key += "|resize=" + std::to_string(options.resize) +
          "|side=" + (options.resize_side == ResizeSide::kLong ? "long" : "short") +
-         "|bwmask=" + (options.black_white_mask ? "1" : "0");
+         "|bwmask=" + (options.black_white_mask ? "2" : "0") +
+         "|resize_impl=" + (options.fast_resize ? "opencv" : "kornia-0.7.4");
   for (const std::string& kv : r.Listing(/*exact=*/true)) key += "|" + kv;
   return key;
 }
@@ -331,6 +333,15 @@ Matches Method::MatchFeatures(const Features& f0, const Features& f1) const {
   return matcher_->Match(f0, f1);
 }
 
+Matches Method::MatchFeatures(const Features& f0, const Features& f1, uint64_t rng_state) const {
+  if (!matcher_) ThrowError("method " + name_ + " does not match features");
+  return matcher_->MatchFromRngState(f0, f1, rng_state);
+}
+
+uint64_t Method::RngDraws(size_t n0, size_t n1) const {
+  return matcher_ ? matcher_->RngDraws(n0, n1) : 0;
+}
+
 PairMatches Method::MatchPair(const cv::Mat& rgb0, const cv::Mat& rgb1,
                               const PairGroundTruth* gt) const {
   if (dense_) return dense_->Match(rgb0, rgb1, gt);
@@ -359,7 +370,20 @@ ResizedImage PrepareForExtraction(const std::string& method, const cv::Mat& rgb_
   }
   cv::Mat rgb = rgb_u8;
   if (rgb.channels() == 1) cv::cvtColor(rgb_u8, rgb, cv::COLOR_GRAY2RGB);
-  return ResizeGlueFactory(ToFloat(rgb), options.resize, options.resize_side, /*antialias=*/true);
+  if (options.fast_resize || options.resize <= 0) {
+    return ResizeGlueFactory(ToFloat(rgb), options.resize, options.resize_side, /*antialias=*/true);
+  }
+  const cv::Size size = GlueFactoryNewSize(rgb.cols, rgb.rows, options.resize, options.resize_side);
+  if (size.width <= 0 || size.height <= 0) {
+    ThrowError(method + ": an image of " + std::to_string(rgb.cols) + "x" +
+               std::to_string(rgb.rows) + " cannot be resized to side " +
+               std::to_string(options.resize));
+  }
+  ResizedImage out;
+  out.image = KorniaResizeBilinear(ToFloat(rgb), size);
+  out.scale_x = static_cast<double>(size.width) / rgb.cols;
+  out.scale_y = static_cast<double>(size.height) / rgb.rows;
+  return out;
 }
 
 void ToOriginalImage(const ResizedImage& resized, const cv::Mat& original, Features* f) {
