@@ -193,7 +193,11 @@ json SummarizeHPatches(const std::vector<json>& records, const std::vector<doubl
   s["mransac_inl"] = Median(inl);
   s["mransac_inl%"] = Median(inl_ratio);
   s["mH_error_ransac"] = FiniteOrNull(Median(ransac_err));
-  s["mH_error_dlt"] = FiniteOrNull(Median(dlt));
+  // A failed DLT (fewer than 4 matches) is glue-factory's corner error of an
+  // all-inf homography, NaN, and np.median of anything with a NaN is NaN.
+  const bool dlt_failed =
+      std::any_of(dlt.begin(), dlt.end(), [](double e) { return !std::isfinite(e); });
+  s["mH_error_dlt"] = dlt_failed ? json() : FiniteOrNull(Median(dlt));
   s["time_per_pair_s"] = Mean(time);
   if (thresholds.size() > 1) {
     json sweep = json::object();

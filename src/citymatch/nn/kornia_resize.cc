@@ -178,8 +178,20 @@ cv::Mat KorniaResizeBilinear(const cv::Mat& image, cv::Size size, bool antialias
     input = KorniaGaussianBlur(image, gy.kernel_size, gx.kernel_size, gy.sigma, gx.sigma);
   }
   torch::InferenceMode guard;
+  // The memory layout decides torch's interpolation kernel, and the two
+  // kernels round differently: glue-factory's image tensor is a view of the
+  // HWC array (channels-last strides), the blur's output is contiguous.
+  torch::Tensor in;
+  cv::Mat hwc;
+  if (input.data == image.data) {
+    hwc = input.isContinuous() ? input : input.clone();
+    const int64_t c = hwc.channels(), h = hwc.rows, w = hwc.cols;
+    in = torch::from_blob(hwc.data, {1, c, h, w}, {h * w * c, 1, w * c, c}, torch::kFloat32);
+  } else {
+    in = ToNchw(input);
+  }
   const torch::Tensor out =
-      at::upsample_bilinear2d(ToNchw(input), {size.height, size.width},
+      at::upsample_bilinear2d(in, {size.height, size.width},
                               /*align_corners=*/false, c10::nullopt, c10::nullopt);
   return FromNchw(out);
 }

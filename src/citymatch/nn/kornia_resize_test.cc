@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "citymatch/core/error.h"
 #include "citymatch/core/file_util.h"
 #include "citymatch/core/hash.h"
 #include "citymatch/core/test_paths.h"
