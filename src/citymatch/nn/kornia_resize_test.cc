@@ -134,18 +134,26 @@ TEST(KorniaResize, BlurLoopEqualsTorchConvolution) {
   }
 }
 
-// The OpenCV fast path differs from the exact one by rounding only.
+// The OpenCV fast path (sepFilter2D + INTER_LINEAR) computes the same
+// filter and sampling with other float rounding (OpenCV's own kernel weights
+// and interpolation coefficients): measured at most 2.7e-5 (0.007 of a gray
+// level) on these images, never zero.
 TEST(KorniaResize, OpenCvFastPathDiffersByRoundingOnly) {
-  const cv::Mat image = LoadFloat("hpatches/hpatches-sequences-release/v_graffiti/1.ppm");
-  const cv::Mat exact = KorniaResizeBilinear(image, cv::Size(600, 480));
-  const ResizedImage fast = ResizeGlueFactory(image, 480, ResizeSide::kShort);
-  ASSERT_EQ(fast.image.size(), exact.size());
-  cv::Mat diff;
-  cv::absdiff(fast.image, exact, diff);
-  double max_diff = 0;
-  cv::minMaxLoc(diff.reshape(1), nullptr, &max_diff);
-  EXPECT_LT(max_diff, 1e-5);
-  EXPECT_GT(max_diff, 0.0);  // they are not the same computation
+  for (const auto& [image_path, side, size] : std::vector<std::tuple<std::string, ResizeSide, int>>{
+           {"hpatches/hpatches-sequences-release/v_graffiti/1.ppm", ResizeSide::kShort, 480},
+           {"temple_md1500/images/templeSR0001.png", ResizeSide::kLong, 1600}}) {
+    const cv::Mat image = LoadFloat(image_path);
+    const ResizedImage fast = ResizeGlueFactory(image, size, side);
+    const cv::Mat exact = KorniaResizeBilinear(image, fast.image.size());
+    ASSERT_EQ(fast.image.size(), exact.size());
+    cv::Mat diff;
+    cv::absdiff(fast.image, exact, diff);
+    double max_diff = 0;
+    cv::minMaxLoc(diff.reshape(1), nullptr, &max_diff);
+    std::printf("%s: fast vs exact resize, max |diff| %.3g\n", image_path.c_str(), max_diff);
+    EXPECT_LT(max_diff, 1e-4) << image_path;
+    EXPECT_GT(max_diff, 0.0) << image_path;  // not the same computation
+  }
 }
 
 TEST(KorniaResize, SameSizeIsACopyAndBadInputIsAnError) {
