@@ -179,7 +179,8 @@ TEST(HPatchesBenchmark, SummaryMediansAucsAndBestThreshold) {
             s["sweep_H_error_ransac_mAA"]["1"].get<double>());
   // DLT errors 0.5, 4, inf: AUC@1 = 0.5 * (1/3) / 2 + 0.5 * 1/3.
   EXPECT_NEAR(s["H_error_dlt@1px"].get<double>(), 0.5 / 3 / 2 + 0.5 / 3, 1e-12);
-  EXPECT_DOUBLE_EQ(s["mH_error_dlt"].get<double>(), 4.0);
+  // A failed DLT is NaN in glue-factory, and so is the median (null).
+  EXPECT_TRUE(s["mH_error_dlt"].is_null());
   // Medians, not means.
   EXPECT_DOUBLE_EQ(s["mprec@1px"].get<double>(), 0.2);
   EXPECT_DOUBLE_EQ(s["mprec@3px"].get<double>(), 0.4);
@@ -287,9 +288,14 @@ TEST(HPatchesBenchmark, MatchesGlueFactoryReferenceOnGraffiti) {
     // Identical matches are the premise of the comparison.
     ASSERT_EQ(o["num_matches"].get<int>(), r["num_matches"].get<int>()) << o["name"];
     EXPECT_DOUBLE_EQ(o["num_keypoints"].get<double>(), r["num_keypoints"].get<double>());
-    // The reference fractions are float32.
-    EXPECT_NEAR(o["prec@1px"].get<double>(), r["prec@1px"].get<double>(), 1e-6) << o["name"];
-    EXPECT_NEAR(o["prec@3px"].get<double>(), r["prec@3px"].get<double>(), 1e-6) << o["name"];
+    // The reference computes the symmetric error in float32 with
+    // torch.pinverse of H, which is off by up to ~0.02 px here: a match
+    // within that of the threshold can fall on the other side (measured: 3
+    // of 342 on v_graffiti/2 lie within 0.005 px of 1 px and one flips,
+    // 262 vs 261). Allow two such matches.
+    const double flips = 2.0 / std::max(1, o["num_matches"].get<int>()) + 1e-6;
+    EXPECT_NEAR(o["prec@1px"].get<double>(), r["prec@1px"].get<double>(), flips) << o["name"];
+    EXPECT_NEAR(o["prec@3px"].get<double>(), r["prec@3px"].get<double>(), flips) << o["name"];
     // The reference DLT runs in float32 (measured: 3e-6 relative).
     const double dlt_o = Num(o["H_error_dlt"]), dlt_r = Num(r["H_error_dlt"]);
     if (std::isfinite(dlt_r)) {

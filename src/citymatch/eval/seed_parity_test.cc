@@ -87,16 +87,25 @@ TEST(SeedParity, GraffitiSiftSummaryEqualsTheSeedPipeline) {
   }
 }
 
+// The first 10 of the 30 pairs (the upscaled 1600x1200 images are slow to
+// extract; scripts/seed_parity.py runs all 30): FLANN's state for them
+// depends only on the pairs before them.
 TEST(SeedParity, TempleCountsEqualTheSeedPipeline) {
+  constexpr int kPairs = 10;
   for (const Case& c : kMethods) {
     MegaDepthEvalOptions o;
     o.data_dir = kShared + "/data/temple_md1500";
     o.method = c.ours;
     o.jobs = 2;
+    o.max_pairs = kPairs;
     o.progress = false;
     o.cache_dir = "";
-    ExpectCountsEqual(RunMegaDepthEval(o), Reference()["temple_md1500"][c.ref],
-                      std::string("temple ") + c.ours);
+    json ref = Reference()["temple_md1500"][c.ref];
+    for (const char* key : {"num_keypoints", "num_matches"}) {
+      json& v = ref["per_pair_results"][key];
+      v.erase(v.begin() + kPairs, v.end());
+    }
+    ExpectCountsEqual(RunMegaDepthEval(o), ref, std::string("temple ") + c.ours);
   }
 }
 
@@ -118,14 +127,14 @@ TEST(SeedParity, FlannStreamDoesNotDependOnJobs) {
   ASSERT_EQ(one.pairs.size(), 5u);
   int differs_from_fresh = 0;
   for (size_t i = 0; i < one.pairs.size(); ++i) {
-    EXPECT_EQ(one.pairs[i]["num_matches"], three.pairs[i]["num_matches"]) << i;
-    EXPECT_EQ(one.pairs[i]["prec@1px"], three.pairs[i]["prec@1px"]) << i;
-    EXPECT_EQ(one.pairs[i]["H_error_ransac"], three.pairs[i]["H_error_ransac"]) << i;
-    differs_from_fresh += one.pairs[i]["num_matches"] != fresh.pairs[i]["num_matches"] ||
-                          one.pairs[i]["prec@1px"] != fresh.pairs[i]["prec@1px"];
+    EXPECT_EQ(one.pairs[i].at("num_matches"), three.pairs[i].at("num_matches")) << i;
+    EXPECT_EQ(one.pairs[i].at("prec@1px"), three.pairs[i].at("prec@1px")) << i;
+    EXPECT_EQ(one.pairs[i].at("ransac"), three.pairs[i].at("ransac")) << i;
+    differs_from_fresh += one.pairs[i].at("num_matches") != fresh.pairs[i].at("num_matches") ||
+                          one.pairs[i].at("prec@1px") != fresh.pairs[i].at("prec@1px");
   }
-  EXPECT_EQ(one.pairs[0]["num_matches"], fresh.pairs[0]["num_matches"]);
-  EXPECT_EQ(one.pairs[0]["prec@1px"], fresh.pairs[0]["prec@1px"]);
+  EXPECT_EQ(one.pairs[0].at("num_matches"), fresh.pairs[0].at("num_matches"));
+  EXPECT_EQ(one.pairs[0].at("prec@1px"), fresh.pairs[0].at("prec@1px"));
   EXPECT_GT(differs_from_fresh, 0);  // later pairs see other trees
 }
 

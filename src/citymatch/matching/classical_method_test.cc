@@ -7,21 +7,21 @@
 #include <future>
 #include <sstream>
 
-#include "citymatch/core/test_paths.h"
 #include "citymatch/core/error.h"
+#include "citymatch/core/test_paths.h"
 #include "citymatch/core/timer.h"
+#include "citymatch/datasets/hpatches.h"
 #include "citymatch/features/features.h"
 #include "citymatch/image/image.h"
 #include "citymatch/matching/classical_matchers.h"
-#include "citymatch/datasets/hpatches.h"
 #include "citymatch/matching/method.h"
+#include "citymatch/nn/kornia_resize.h"
 
 namespace citymatch {
 namespace {
 
 const std::string kData = std::string(CITYMATCH_SHARED_DIR) + "/data/";
 const std::string kGraffiti = kData + "hpatches/hpatches-sequences-release/v_graffiti/";
-
 
 Eigen::Vector2d Apply(const Eigen::Matrix3d& h, const Eigen::Vector2d& p) {
   return (h * p.homogeneous()).hnormalized();
@@ -89,6 +89,9 @@ TEST(ClassicalMethod, SiftFlannGraffitiShortSide480) {
     resized.push_back(
         ResizeGlueFactory(ToFloat(LoadImageRGB(kGraffiti + name)), 480, ResizeSide::kShort));
     ASSERT_EQ(resized.back().image.size(), cv::Size(600, 480));
+    // The method resizes as kornia does (the fast path only gives the scales).
+    resized.back().image =
+        KorniaResizeBilinear(ToFloat(LoadImageRGB(kGraffiti + name)), cv::Size(600, 480));
     f.push_back(CreateClassicalExtractor("sift", {})
                     ->Extract(GrayFloatToU8(RgbToGrayFloat(resized.back().image)), cv::Mat()));
   }
@@ -148,9 +151,10 @@ TEST(ClassicalMethod, BlackWhiteMaskOnFacadeTexture) {
       kData +
       "tum_facade/facade/arcisstrasse/build1/DEBY_LOD2_4959457_DSC04702_I5lTdwF0EKTZhEGgPCgo.jpg");
   const ResizedImage r = ResizeGlueFactory(ToFloat(rgb), 1600, ResizeSide::kLong);
-  cv::Mat u8;
-  r.image.convertTo(u8, CV_8U, 255.0);
-  const cv::Mat mask = BlackWhiteMask(u8);
+  // As the seed pipeline: saturated pixels of the original image, resized
+  // by nearest neighbour, then eroded and dilated in detector pixels.
+  const cv::Mat mask =
+      DetectionMaskFromInvalid(KorniaResizeNearest(SaturatedPixels(rgb), r.image.size()));
   EXPECT_GT(1.0 - cv::countNonZero(mask) / static_cast<double>(mask.total()), 0.5);
   auto masked_count = [&](const Features& f) {
     int n = 0;
