@@ -72,12 +72,67 @@ inline int Reflect(int i, int n) {
   return i;
 }
 
-// One pass of kornia's filter2d with a 1-D kernel along x (horizontal) or
-// y, as oneDNN's depthwise convolution computes it: for each output, the
-// taps in kernel order, each a fused multiply-add onto an accumulator that
-// starts at zero.
+// The rows of one pass of kornia's filter2d with a 1-D kernel, as oneDNN's
+// depthwise convolution computes each output: the taps in kernel order, each
+// a fused multiply-add onto an accumulator that starts at zero. Written tap
+// by tap over a whole row so that it vectorises; every output still sees
+// the same operations in the same order. A fused multiply-add is exactly
+// rounded whether it is an instruction or std::fma, so the FMA build below
+// gives the same bits, only faster.
+#define CITYMATCH_FILTER_ROWS_BODY                                              \
+  std::vector<float> acc(static_cast<size_t>(n));                               \
+  std::vector<float> gathered(horizontal ? static_cast<size_t>(n) : 0);         \
+  for (int y = y0; y < y1; ++y) {                                               \
+    std::fill(acc.begin(), acc.end(), 0.f);                                     \
+    for (int i = 0; i < ks; ++i) {                                              \
+      const float* s;                                                           \
+      if (horizontal) {                                                         \
+        const float* row = in.ptr<float>(y);                                    \
+        const int* sx = &src_x[static_cast<size_t>(i) * cols];                  \
+        for (int x = 0; x < cols; ++x) {                                        \
+          for (int k = 0; k < c; ++k) gathered[x * c + k] = row[sx[x] * c + k]; \
+        }                                                                       \
+        s = gathered.data();                                                    \
+      } else {                                                                  \
+        s = in.ptr<float>(Reflect(y - pad + i, rows));                          \
+      }                                                                         \
+      const float wi = w[i];                                                    \
+      for (int j = 0; j < n; ++j) acc[j] = std::fma(s[j], wi, acc[j]);          \
+    }                                                                           \
+    std::copy(acc.begin(), acc.end(), out->ptr<float>(y));                      \
+  }
+
+void FilterRowsPlain(const cv::Mat& in, const std::vector<float>& w, bool horizontal,
+                     const std::vector<int>& src_x, int y0, int y1, cv::Mat* out) {
+  const int rows = in.rows, cols = in.cols, c = in.channels(), n = cols * c;
+  const int ks = static_cast<int>(w.size()), pad = (ks - 1) / 2;
+  CITYMATCH_FILTER_ROWS_BODY
+}
+
+#if defined(__GNUC__) && defined(__x86_64__)
+__attribute__((target("avx2,fma"))) void FilterRowsFma(const cv::Mat& in,
+                                                       const std::vector<float>& w, bool horizontal,
+                                                       const std::vector<int>& src_x, int y0,
+                                                       int y1, cv::Mat* out) {
+  const int rows = in.rows, cols = in.cols, c = in.channels(), n = cols * c;
+  const int ks = static_cast<int>(w.size()), pad = (ks - 1) / 2;
+  CITYMATCH_FILTER_ROWS_BODY
+}
+bool HasFma() {
+  static const bool has = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  return has;
+}
+#else
+void FilterRowsFma(const cv::Mat& in, const std::vector<float>& w, bool horizontal,
+                   const std::vector<int>& src_x, int y0, int y1, cv::Mat* out) {
+  FilterRowsPlain(in, w, horizontal, src_x, y0, y1, out);
+}
+bool HasFma() { return false; }
+#endif
+#undef CITYMATCH_FILTER_ROWS_BODY
+
 cv::Mat Filter1d(const cv::Mat& in, const std::vector<float>& w, bool horizontal) {
-  const int rows = in.rows, cols = in.cols, c = in.channels();
+  const int rows = in.rows, cols = in.cols;
   const int ks = static_cast<int>(w.size());
   const int pad = (ks - 1) / 2;
   if ((horizontal ? cols : rows) <= pad) {
@@ -85,40 +140,23 @@ cv::Mat Filter1d(const cv::Mat& in, const std::vector<float>& w, bool horizontal
                ") is smaller than the reflect padding of a " + std::to_string(ks) + "-tap kernel");
   }
   cv::Mat out(in.size(), in.type());
+  // src_x[i * cols + x]: the column tap i of output column x reads.
+  std::vector<int> src_x;
   if (horizontal) {
-    std::vector<int> src_x(static_cast<size_t>(cols) * ks);
-    for (int x = 0; x < cols; ++x) {
-      for (int i = 0; i < ks; ++i) src_x[x * ks + i] = Reflect(x - pad + i, cols);
+    src_x.resize(static_cast<size_t>(cols) * ks);
+    for (int i = 0; i < ks; ++i) {
+      for (int x = 0; x < cols; ++x)
+        src_x[static_cast<size_t>(i) * cols + x] = Reflect(x - pad + i, cols);
     }
-    cv::parallel_for_(cv::Range(0, rows), [&](const cv::Range& r) {
-      for (int y = r.start; y < r.end; ++y) {
-        const float* src = in.ptr<float>(y);
-        float* dst = out.ptr<float>(y);
-        for (int x = 0; x < cols; ++x) {
-          const int* sx = &src_x[x * ks];
-          for (int k = 0; k < c; ++k) {
-            float acc = 0.f;
-            for (int i = 0; i < ks; ++i) acc = std::fma(src[sx[i] * c + k], w[i], acc);
-            dst[x * c + k] = acc;
-          }
-        }
-      }
-    });
-  } else {
-    const int n = cols * c;
-    cv::parallel_for_(cv::Range(0, rows), [&](const cv::Range& r) {
-      std::vector<const float*> src(ks);
-      for (int y = r.start; y < r.end; ++y) {
-        for (int i = 0; i < ks; ++i) src[i] = in.ptr<float>(Reflect(y - pad + i, rows));
-        float* dst = out.ptr<float>(y);
-        for (int j = 0; j < n; ++j) {
-          float acc = 0.f;
-          for (int i = 0; i < ks; ++i) acc = std::fma(src[i][j], w[i], acc);
-          dst[j] = acc;
-        }
-      }
-    });
   }
+  const bool fma = HasFma();
+  cv::parallel_for_(cv::Range(0, rows), [&](const cv::Range& r) {
+    if (fma) {
+      FilterRowsFma(in, w, horizontal, src_x, r.start, r.end, &out);
+    } else {
+      FilterRowsPlain(in, w, horizontal, src_x, r.start, r.end, &out);
+    }
+  });
   return out;
 }
 
