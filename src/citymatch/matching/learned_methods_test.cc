@@ -8,8 +8,8 @@
 #include <filesystem>
 #include <fstream>
 
-#include "citymatch/core/test_paths.h"
 #include "citymatch/core/error.h"
+#include "citymatch/core/test_paths.h"
 #include "citymatch/datasets/hpatches.h"
 #include "citymatch/features/xfeat.h"
 #include "citymatch/image/image.h"
@@ -56,7 +56,8 @@ TEST(LearnedMethods, XFeatLighterGlueEqualsItsPartsAndFindsTheBoatHomography) {
   const LightGlue lightglue(ReadCheckpoint(ResolveWeights("lighterglue")), lo);
   EXPECT_EQ(lightglue.num_layers(), 3);  // the reconstruction's depth, read from the file
   auto extract = [&](const cv::Mat& img) {
-    const ResizedImage r = ResizeGlueFactory(ToFloat(img), o.resize, ResizeSide::kLong);
+    // The method's own preprocessing (kornia's resize unless o.fast_resize).
+    const ResizedImage r = PrepareForExtraction("xfeat+lighterglue", img, o);
     Features g = xfeat.Extract(r.image);
     g.image_width = r.image.cols;
     g.image_height = r.image.rows;
@@ -108,7 +109,7 @@ TEST(LearnedMethods, LoftrCropsToMultiplesOf8AndMapsBackToTheOriginal) {
   lo.coarse_threshold = 1e-4f;
   const Loftr loftr(w, lo);
   auto prepare = [&](const cv::Mat& img, ResizedImage* r) {
-    *r = ResizeGlueFactory(ToFloat(img.clone()), o.resize, ResizeSide::kLong);
+    *r = PrepareForExtraction("loftr", img.clone(), o);
     EXPECT_EQ(r->image.cols, 210);
     EXPECT_EQ(r->image.rows, 159);  // int(250 * 210 / 330): cropped to 152 rows
     return RgbToGrayFloat(r->image)(cv::Rect(0, 0, 208, 152)).clone();
