@@ -34,6 +34,9 @@ DATASETS = [
 ]
 METHODS = [("sift+flann", "sift+FLANN"), ("orb+nn", "orb+NN-opencv"), ("akaze+nn", "akaze+NN-opencv")]
 SUMMARY_TOL = 1e-3
+# The reference's TUM keys name the pixel threshold without its unit.
+ALIASES = {"prec@5": "prec@5px", "prec@10": "prec@10px", "prec@30": "prec@30px",
+           "mprec@5": "mprec@5px", "mprec@10": "mprec@10px", "mprec@30": "mprec@30px"}
 
 
 def num(v):
@@ -113,6 +116,13 @@ def compare(ref, out):
     search = ref.get("ransac_threshold_search") or [{}]
     ref_best = search[0].get("best_threshold", ours_best)
     flat = [flatten(p, ref_best) for p in pairs]
+    for f in flat:
+        for ref_key, our_key in ALIASES.items():
+            if our_key in f:
+                f.setdefault(ref_key, f[our_key])
+    for ref_key, our_key in ALIASES.items():
+        if our_key in summary:
+            summary.setdefault(ref_key, summary[our_key])
     per = ref["per_pair_results"]
     n = len(per["num_matches"])
     rows, problems, fatal = [], [], False
