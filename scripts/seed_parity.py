@@ -9,7 +9,7 @@ keypoint and match counts, then every per-pair value both sides have
 then the summaries.
 
   /usr/bin/python3 scripts/seed_parity.py --citymatch build/citymatch \\
-      --shared ../shared --work /tmp/parity_runs [--jobs 2] [--check]
+      --shared ../shared --work parity_runs [--jobs 2] [--check]
 
 runs the nine evals (v_graffiti, temple_md1500, tum_facade pairs_offline.txt;
 sift+flann, orb+nn, akaze+nn) into --work (reusing results already there
