@@ -40,7 +40,7 @@ void AddCommonOptions(CLI::App* cmd, Benchmark benchmark, const std::string& dat
                   "output folder (default results/" + BenchmarkName(benchmark) + "_<method>)");
   cmd->add_option("--resize", o.resize, resize_help)->check(AtLeast(0));
   cmd->add_flag("--fast-resize", o.fast_resize,
-                "OpenCV's resize (about 5x faster; the same filter up to float rounding) instead "
+                "OpenCV's resize (2-6x faster; the same filter up to float rounding) instead "
                 "of kornia's, which the seed pipeline's numbers need bit for bit");
   cmd->add_option("--max-pairs", o.max_pairs, "evaluate only the first N pairs (0: all)")
       ->check(AtLeast(0))

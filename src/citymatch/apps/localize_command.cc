@@ -171,7 +171,7 @@ void AddLocalizeCommand(CLI::App* app, CommandList* commands) {
       ->required();
   cmd->add_flag_callback(
       "--exact-resize", [&lo] { lo.method_options.fast_resize = false; },
-      "kornia's resize bit for bit (as eval) instead of OpenCV's, about 5x faster");
+      "kornia's resize bit for bit (as eval) instead of OpenCV's faster one");
   // --image and --camera are required unless --priors is given; RunLocalize
   // says which form is incomplete.
   s->image = cmd->add_option("--image", lo.image_path, "camera image (one image)");

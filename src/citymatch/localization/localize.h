@@ -58,7 +58,7 @@ struct LocalizeOptions {
     MethodOptions m;
     m.resize = -1;
     m.max_keypoints = 4096;
-    // Not a benchmark: OpenCV's resize, about 5x faster than the exact
+    // Not a benchmark: OpenCV's resize, 2-6x faster here than the exact
     // kornia one and equal to it up to float rounding (--exact-resize).
     m.fast_resize = true;
     return m;

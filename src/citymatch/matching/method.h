@@ -29,7 +29,7 @@ struct MethodOptions {
   // false: the resize is kornia's, bit for bit (nn/kornia_resize.h; eval's
   // default, so the numbers equal the seed pipeline's); true: OpenCV's
   // sepFilter2D + INTER_LINEAR, the same filter and sampling up to float
-  // rounding and about 5x faster (localize's default, --fast-resize).
+  // rounding and 2-6x faster here (localize's default, --fast-resize).
   bool fast_resize = false;
   // Overrides of the method's reference settings (e.g.
   // matcher.depth_confidence=0.95); CreateMethod rejects keys the method
