@@ -306,10 +306,13 @@ bool DecodeMatches(const std::string& bytes, Matches* m, double* seconds, std::s
   return true;
 }
 
-std::shared_ptr<const FeatureCache::MatchEntry> FeatureCache::GetMatches(const Entry& f0,
-                                                                         const Entry& f1,
-                                                                         const Method& method) {
-  const std::string key = HashHex(key_prefix_ + "|" + f0.key + "|" + f1.key);
+std::shared_ptr<const FeatureCache::MatchEntry> FeatureCache::GetMatches(
+    const Entry& f0, const Entry& f1, const Method& method, const uint64_t* rng_state) {
+  // Matchers that draw from OpenCV's random state depend on the state they
+  // start from: it is part of the key.
+  std::string key_text = key_prefix_ + "|" + f0.key + "|" + f1.key;
+  if (rng_state && method.UsesRngStream()) key_text += "|rng=" + std::to_string(*rng_state);
+  const std::string key = HashHex(key_text);
   const std::string disk_path =
       options_.dir.empty() ? std::string() : JoinPath(options_.dir, key + ".match");
   if (!disk_path.empty() && options_.read && FileExists(disk_path)) {
@@ -325,7 +328,8 @@ std::shared_ptr<const FeatureCache::MatchEntry> FeatureCache::GetMatches(const E
   auto entry = std::make_shared<MatchEntry>();
   entry->producer = options_.producer;
   Timer timer;
-  entry->matches = method.MatchFeatures(f0.features, f1.features);
+  entry->matches = rng_state ? method.MatchFeatures(f0.features, f1.features, *rng_state)
+                             : method.MatchFeatures(f0.features, f1.features);
   entry->match_seconds = timer.ElapsedSeconds();
   if (!disk_path.empty()) {
     WriteFileAtomic(disk_path,
@@ -336,7 +340,8 @@ std::shared_ptr<const FeatureCache::MatchEntry> FeatureCache::GetMatches(const E
 }
 
 PairMatches MatchImagePair(const Method& method, FeatureCache& cache, const std::string& path0,
-                           const std::string& path1, const PairGroundTruth* gt) {
+                           const std::string& path1, const PairGroundTruth* gt,
+                           const uint64_t* rng_state) {
   PairMatches pm;
   if (!method.sparse()) {
     const cv::Mat rgb0 = LoadImageRGB(path0);
@@ -360,7 +365,7 @@ PairMatches MatchImagePair(const Method& method, FeatureCache& cache, const std:
       path0, [&] { return LoadImageRGB(path0); }, method);
   const auto f1 = cache.Get(
       path1, [&] { return LoadImageRGB(path1); }, method);
-  const auto m = cache.GetMatches(*f0, *f1, method);
+  const auto m = cache.GetMatches(*f0, *f1, method, rng_state);
   pm.matches = m->matches;
   pm.match_seconds = m->match_seconds;
   pm.extract_seconds = f0->extract_seconds + f1->extract_seconds;

@@ -189,7 +189,11 @@ json SummarizeHPatches(const std::vector<json>& records, const std::vector<doubl
   s["mransac_inl"] = Median(inl);
   s["mransac_inl%"] = Median(inl_ratio);
   s["mH_error_ransac"] = FiniteOrNull(Median(ransac_err));
-  s["mH_error_dlt"] = FiniteOrNull(Median(dlt));
+  // A failed DLT (fewer than 4 matches) is glue-factory's corner error of an
+  // all-inf homography, NaN, and np.median of anything with a NaN is NaN.
+  const bool dlt_failed =
+      std::any_of(dlt.begin(), dlt.end(), [](double e) { return !std::isfinite(e); });
+  s["mH_error_dlt"] = dlt_failed ? json() : FiniteOrNull(Median(dlt));
   if (thresholds.size() > 1) {
     json sweep = json::object();
     for (size_t ti = 0; ti < thresholds.size(); ++ti) {
@@ -244,9 +248,15 @@ class HPatchesProtocol : public Protocol {
     return files;
   }
 
+  bool PairImages(int i, std::string* path0, std::string* path1) const override {
+    *path0 = pairs_[i].image0_path;
+    *path1 = pairs_[i].image1_path;
+    return true;
+  }
+
   json EvaluatePair(int i, const MatchContext& matcher) const override {
     const HPatchesPair& pair = pairs_[i];
-    const PairMatches pm = matcher.Match(pair.image0_path, pair.image1_path);
+    const PairMatches pm = matcher.Match(i, pair.image0_path, pair.image1_path);
     json rec;
     rec["index"] = i;
     rec["name"] = pair.name();
@@ -276,7 +286,7 @@ class HPatchesProtocol : public Protocol {
     PairPicture pic;
     pic.image0 = pair.image0_path;
     pic.image1 = pair.image1_path;
-    pic.matches = matcher.Match(pair.image0_path, pair.image1_path);
+    pic.matches = matcher.Match(i, pair.image0_path, pair.image1_path);
     std::vector<size_t> order;
     std::vector<Eigen::Vector2d> pts0, pts1;
     OrderedPoints(pic.matches, &order, &pts0, &pts1);
