@@ -118,6 +118,9 @@ TEST(SeedParity, FlannStreamDoesNotDependOnJobs) {
     o.data_dir = kShared + "/data/hpatches";
     o.method = "sift+flann";
     o.jobs = jobs;
+    // Three workers whatever the machine has (jobs x threads are kept within
+    // the cores; this test is about results, not times).
+    o.cores = jobs;
     o.progress = false;
     o.cache_dir = "";
     if (!stream) o.method_settings["matcher.run_rng_stream"] = "0";
