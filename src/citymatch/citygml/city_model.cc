@@ -434,4 +434,45 @@ void WriteCityJson(const CityModel& model, const std::string& path, double scale
   WriteFileAtomic(path, doc.dump() + "\n");
 }
 
+std::string PolygonSurfaces::PolygonId(const std::string& gml_id, const std::string& building_id,
+                                       const std::string& surface_id, int counter) {
+  if (!gml_id.empty()) return gml_id;
+  return (surface_id.empty() ? building_id : surface_id) + "_" + std::to_string(counter);
+}
+
+bool PolygonSurfaces::Repeat(const std::string& id, const std::string& surface_id, SurfaceType type,
+                             bool thematic) {
+  const auto found = index_.find(id);
+  if (found == index_.end()) return false;
+  Surface& s = model_->surfaces[found->second];
+  if (thematic && s.surface_id.empty()) {
+    s.type = type;
+    s.surface_id = surface_id;
+  }
+  return true;
+}
+
+Surface PolygonSurfaces::Start(const std::string& id, const std::string& building_id,
+                               const std::string& surface_id, SurfaceType type, int lod) {
+  Surface s;
+  s.id = id;
+  s.surface_id = surface_id;
+  s.building_id = building_id;
+  s.type = type;
+  s.lod = lod;
+  return s;
+}
+
+void PolygonSurfaces::Add(Surface s) {
+  index_[s.id] = model_->surfaces.size();
+  model_->surfaces.push_back(std::move(s));
+}
+
+bool HasTheme(const Surface& s, const std::string& theme) {
+  for (const SurfaceTexture& t : s.textures) {
+    if (t.theme == theme) return true;
+  }
+  return false;
+}
+
 }  // namespace citymatch

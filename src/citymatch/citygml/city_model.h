@@ -1,6 +1,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -51,6 +52,35 @@ struct CityModel {
   // Problems that did not stop reading, each naming the file and object.
   std::vector<std::string> warnings;
 };
+
+// The surfaces of a model by polygon, as the CityGML readers (2.0 through
+// libcitygml, 3.0) collect them: a polygon referenced again (an xlink from
+// a solid) is kept once, with the thematic type if any of its references is
+// thematic.
+class PolygonSurfaces {
+ public:
+  explicit PolygonSurfaces(CityModel* model) : model_(model) {}
+  // The polygon's surface id: its gml:id, or for one without,
+  // "<surface_id or building_id>_<counter>".
+  static std::string PolygonId(const std::string& gml_id, const std::string& building_id,
+                               const std::string& surface_id, int counter);
+  // True when surface `id` exists already (then given `type` and
+  // `surface_id` if this reference is thematic and the first was not).
+  bool Repeat(const std::string& id, const std::string& surface_id, SurfaceType type,
+              bool thematic);
+  // A new surface with its names, type and LoD (no rings yet).
+  static Surface Start(const std::string& id, const std::string& building_id,
+                       const std::string& surface_id, SurfaceType type, int lod);
+  void Add(Surface s);
+
+ private:
+  CityModel* model_;
+  std::map<std::string, size_t> index_;  // surface id -> model_->surfaces index
+};
+
+// Whether `s` has a texture of `theme` already (a theme with a front and a
+// back texture keeps the front one).
+bool HasTheme(const Surface& s, const std::string& theme);
 
 // Reads CityGML 1.0/2.0 (libcitygml), CityGML 3.0 (Xerces-C, by the root
 // element's namespace) or CityJSON 1.0-2.0 (by extension:

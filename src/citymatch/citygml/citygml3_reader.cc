@@ -121,7 +121,8 @@ struct TextureTarget {
 
 class Reader {
  public:
-  Reader(const std::string& path, CityModel* model) : path_(path), model_(model) {}
+  Reader(const std::string& path, CityModel* model)
+      : path_(path), model_(model), surfaces_(model) {}
 
   void Read(const XmlElement& root) {
     Index(root);
@@ -264,25 +265,10 @@ class Reader {
   void AddPolygon(const XmlElement& poly, const std::string& building_id,
                   const std::string& surface_id, SurfaceType type, bool thematic, int lod,
                   int counter) {
-    std::string id = GmlId(poly) ? *GmlId(poly) : "";
-    if (id.empty()) {
-      id = (surface_id.empty() ? building_id : surface_id) + "_" + std::to_string(counter);
-    }
-    auto found = index_by_polygon_.find(id);
-    if (found != index_by_polygon_.end()) {
-      Surface& s = model_->surfaces[found->second];
-      if (thematic && s.surface_id.empty()) {
-        s.type = type;
-        s.surface_id = surface_id;
-      }
-      return;
-    }
-    Surface s;
-    s.id = id;
-    s.surface_id = surface_id;
-    s.building_id = building_id;
-    s.type = type;
-    s.lod = lod;
+    const std::string id = PolygonSurfaces::PolygonId(GmlId(poly) ? *GmlId(poly) : "", building_id,
+                                                      surface_id, counter);
+    if (surfaces_.Repeat(id, surface_id, type, thematic)) return;
+    Surface s = PolygonSurfaces::Start(id, building_id, surface_id, type, lod);
     std::vector<const XmlElement*> rings;
     for (const auto& side : poly.children) {
       const bool exterior = side->Is(kGml, "exterior");
@@ -313,9 +299,7 @@ class Reader {
       auto themes = textures_.find({id, front});
       if (themes == textures_.end()) continue;
       for (const auto& [theme, target] : themes->second) {
-        bool have = false;  // a theme with a front and a back texture: the front one
-        for (const SurfaceTexture& t : s.textures) have = have || t.theme == theme;
-        if (have) continue;
+        if (HasTheme(s, theme)) continue;
         SurfaceTexture tex;
         tex.theme = theme;
         tex.image_uri = target.uri;
@@ -330,8 +314,7 @@ class Reader {
         s.textures.push_back(std::move(tex));
       }
     }
-    index_by_polygon_[id] = model_->surfaces.size();
-    model_->surfaces.push_back(std::move(s));
+    surfaces_.Add(std::move(s));
   }
 
   void AddObject(const CityObject& o, const std::string& building_id, bool thematic_pass) {
@@ -438,7 +421,7 @@ class Reader {
   CityModel* model_;
   std::map<std::string, const XmlElement*> by_id_;
   size_t elements_ = 0, polygon_refs_ = 0;
-  std::map<std::string, size_t> index_by_polygon_;
+  PolygonSurfaces surfaces_;
   // (polygon id, front) -> theme -> texture (the first one of a theme).
   std::map<std::pair<std::string, bool>, std::map<std::string, TextureTarget>> textures_;
   std::set<std::string> used_themes_;

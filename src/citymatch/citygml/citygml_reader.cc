@@ -110,7 +110,7 @@ std::map<std::string, int> UndeclaredPrefixes(const std::string& text) {
 
 struct Walker {
   CityModel* model;
-  std::map<std::string, size_t> index_by_polygon;  // polygon id -> model->surfaces index
+  PolygonSurfaces surfaces;
   std::set<std::string> themes;
 
   void AddWarning(const std::string& w) { AddModelWarning(model, w); }
@@ -118,26 +118,10 @@ struct Walker {
   void AddPolygon(const citygml::Polygon& poly, const std::string& building_id,
                   const std::string& surface_id, SurfaceType type, bool thematic, int lod,
                   int counter) {
-    std::string id = poly.getId();
-    if (id.empty())
-      id = (surface_id.empty() ? building_id : surface_id) + "_" + std::to_string(counter);
-    auto found = index_by_polygon.find(id);
-    if (found != index_by_polygon.end()) {
-      // A polygon referenced again (xlink from a solid): keep one copy, with
-      // the thematic type if any of its references is thematic.
-      Surface& s = model->surfaces[found->second];
-      if (thematic && s.surface_id.empty()) {
-        s.type = type;
-        s.surface_id = surface_id;
-      }
-      return;
-    }
-    Surface s;
-    s.id = id;
-    s.surface_id = surface_id;
-    s.building_id = building_id;
-    s.type = type;
-    s.lod = lod;
+    const std::string id =
+        PolygonSurfaces::PolygonId(poly.getId(), building_id, surface_id, counter);
+    if (surfaces.Repeat(id, surface_id, type, thematic)) return;
+    Surface s = PolygonSurfaces::Start(id, building_id, surface_id, type, lod);
     std::vector<std::shared_ptr<const citygml::LinearRing>> rings;
     if (poly.exteriorRing() != nullptr) rings.push_back(poly.exteriorRing());
     for (const auto& r : poly.interiorRings()) rings.push_back(r);
@@ -155,10 +139,7 @@ struct Walker {
       for (const std::string& theme : poly.getAllTextureThemes(front)) {
         auto def = poly.getTextureTargetDefinitionForTheme(theme, front);
         if (def == nullptr || def->getAppearance() == nullptr) continue;
-        // A theme with both a front and a back texture: keep the front one.
-        bool have = false;
-        for (const SurfaceTexture& t : s.textures) have = have || t.theme == theme;
-        if (have) continue;
+        if (HasTheme(s, theme)) continue;
         SurfaceTexture tex;
         tex.theme = theme;
         tex.image_uri = def->getAppearance()->getUrl();
@@ -184,8 +165,7 @@ struct Walker {
         s.textures.push_back(std::move(tex));
       }
     }
-    index_by_polygon[id] = model->surfaces.size();
-    model->surfaces.push_back(std::move(s));
+    surfaces.Add(std::move(s));
   }
 
   void AddGeometry(const citygml::Geometry& g, const std::string& building_id,
@@ -398,7 +378,7 @@ CityModel ReadCityGml(const std::string& path) {
   model.srs_name = SrsName(*city, text);
   ResolveModelCrs(path, "srsName", &model);
 
-  Walker walker{&model, {}, {}};
+  Walker walker{&model, PolygonSurfaces(&model), {}};
   for (const citygml::CityObject* root : city->getRootCityObjects()) {
     walker.AddObject(*root, root->getId(), true);
   }
