@@ -98,14 +98,28 @@ class NoMatcher : public FeatureMatcher {
   Matches Match(const Features&, const Features&) const override { return {}; }
 };
 
-TEST(FeatureCache, ExtractsOncePerImageAndRecoversFromCorruptEntries) {
-  const std::string dir = FreshDir("cache");
-  const std::string img = FreshDir("cache_img") + ".bin";
-  WriteFileAtomic(img, "image bytes");
+// A cache folder, one image file, a counting method and a loader: what the
+// cache tests share.
+struct CountingSetup {
+  explicit CountingSetup(const std::string& name)
+      : dir(FreshDir(name)),
+        img(FreshDir(name + "_img") + ".bin"),
+        method("counting", std::make_unique<CountingExtractor>(&calls),
+               std::make_unique<NoMatcher>()) {
+    WriteFileAtomic(img, "image bytes");
+  }
+  static cv::Mat Load() { return cv::Mat(4, 7, CV_8UC3, cv::Scalar(1, 2, 3)); }
+  const std::string dir, img;
   std::atomic<int> calls{0};
-  const Method method("counting", std::make_unique<CountingExtractor>(&calls),
-                      std::make_unique<NoMatcher>());
-  auto load = [] { return cv::Mat(4, 7, CV_8UC3, cv::Scalar(1, 2, 3)); };
+  const Method method;
+};
+
+TEST(FeatureCache, ExtractsOncePerImageAndRecoversFromCorruptEntries) {
+  CountingSetup t("cache");
+  const std::string &dir = t.dir, &img = t.img;
+  std::atomic<int>& calls = t.calls;
+  const Method& method = t.method;
+  const auto load = &CountingSetup::Load;
   {
     FeatureCache cache(dir, "counting|cfg");
     const auto a = cache.Get(img, load, method);
@@ -144,13 +158,11 @@ TEST(FeatureCache, ExtractsOncePerImageAndRecoversFromCorruptEntries) {
 // Each part of the key (schema, program, OpenCV, LibTorch versions) makes a
 // warm cache miss when it changes; the same parts hit.
 TEST(FeatureCache, AnyKeyPartChangedRecomputes) {
-  const std::string dir = FreshDir("keyparts");
-  const std::string img = FreshDir("keyparts_img") + ".bin";
-  WriteFileAtomic(img, "image bytes");
-  std::atomic<int> calls{0};
-  const Method method("counting", std::make_unique<CountingExtractor>(&calls),
-                      std::make_unique<NoMatcher>());
-  auto load = [] { return cv::Mat(4, 7, CV_8UC3, cv::Scalar(1, 2, 3)); };
+  CountingSetup t("keyparts");
+  const std::string &dir = t.dir, &img = t.img;
+  std::atomic<int>& calls = t.calls;
+  const Method& method = t.method;
+  const auto load = &CountingSetup::Load;
   auto run = [&](const CacheKeyParts& parts) {
     FeatureCacheOptions o;
     o.dir = dir;
@@ -184,13 +196,11 @@ TEST(FeatureCache, AnyKeyPartChangedRecomputes) {
 
 // Reading off (--overwrite) recomputes and replaces the entry.
 TEST(FeatureCache, OverwriteDoesNotRead) {
-  const std::string dir = FreshDir("noread");
-  const std::string img = FreshDir("noread_img") + ".bin";
-  WriteFileAtomic(img, "image bytes");
-  std::atomic<int> calls{0};
-  const Method method("counting", std::make_unique<CountingExtractor>(&calls),
-                      std::make_unique<NoMatcher>());
-  auto load = [] { return cv::Mat(4, 7, CV_8UC3, cv::Scalar(1, 2, 3)); };
+  CountingSetup t("noread");
+  const std::string &dir = t.dir, &img = t.img;
+  std::atomic<int>& calls = t.calls;
+  const Method& method = t.method;
+  const auto load = &CountingSetup::Load;
   FeatureCacheOptions o;
   o.dir = dir;
   { FeatureCache(o, "c").Get(img, load, method); }
